@@ -1,0 +1,46 @@
+"""ament_python package lgr2_ros: installs with colcon on a ROS 2 Jazzy machine and with pip here."""
+
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+PACKAGE = "lgr2_ros"
+HERE = Path(__file__).resolve().parent
+
+
+def tree(folder: str) -> list[tuple[str, list[str]]]:
+    """data_files entries that copy ``folder`` (recursively) under share/lgr2_ros."""
+    entries: dict[str, list[str]] = {}
+    for f in sorted((HERE / folder).rglob("*")):
+        if f.is_file() and "__pycache__" not in f.parts:
+            rel = f.relative_to(HERE)
+            entries.setdefault(f"share/{PACKAGE}/{rel.parent.as_posix()}", []).append(rel.as_posix())
+    return sorted(entries.items())
+
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["tests", "tests.*"]),
+    package_data={f"{PACKAGE}.envs": ["assets/*.xml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        *tree("prompts"),
+        *tree("policies"),
+        *tree(f"{PACKAGE}/envs/assets"),
+    ],
+    install_requires=["numpy", "gymnasium", "mujoco"],
+    python_requires=">=3.10",
+    zip_safe=True,
+    maintainer="lgr2_ros developers",
+    maintainer_email="lgr2-ros@users.noreply.github.com",
+    description="LGR2 language-guided hierarchical RL for robot arms as ROS 2 Jazzy nodes",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "lgr2 = lgr2_ros.cli:main",
+        ],
+    },
+)
