@@ -43,3 +43,13 @@ def in_workspace(p: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """True where a point (..., 3) lies inside the reachable box above the table."""
     p = np.asarray(p, dtype=float)
     return np.all((p >= WORKSPACE_LOW - tol) & (p <= WORKSPACE_HIGH + tol), axis=-1)
+
+# Bin: an open box on the table; a block resting on its floor has its centre at BIN_GOAL_Z.
+BIN_INNER_HALF = 0.05
+BIN_WALL = 0.005
+BIN_WALL_HEIGHT = 0.05
+BIN_FLOOR_TOP_Z = TABLE_TOP_Z + 0.005
+BIN_GOAL_Z = BIN_FLOOR_TOP_Z + BLOCK_HALF
+# The bin centre keeps its walls inside the table.
+BIN_X_RANGE = (X_RANGE[0] + BIN_INNER_HALF + BIN_WALL, X_RANGE[1] - BIN_INNER_HALF - BIN_WALL)
+BIN_Y_RANGE = (Y_RANGE[0] + BIN_INNER_HALF + BIN_WALL, Y_RANGE[1] - BIN_INNER_HALF - BIN_WALL)

@@ -1,0 +1,278 @@
+"""Goal-conditioned Franka kitchen (the paper's microwave + bottom-burner task).
+
+The simulation is gymnasium-robotics' FrankaKitchen-v1: its MJCF model, its start state,
+its control period (40 substeps of 2 ms = 0.08 s) and its observation noise. What we add:
+
+* a flat goal vector ``[microwave, bottom-burner knob, bottom-burner slide]`` (the joints
+  behind FrankaKitchen's "microwave" and "bottom burner" tasks) so HER can relabel it;
+* a Cartesian 4-d action like the Fetch-frame tasks, ``[dx, dy, dz, gripper]`` in [-1, 1]:
+  the end-effector moves by ``action_scale * a[:3]`` metres per step (world frame) while its
+  orientation is held at the start orientation; a damped-least-squares IK step on the 7 arm
+  joints turns that into joint targets for the model's own position actuators. Gripper
+  ``+1`` opens, ``-1`` closes. The arm links are gravity compensated (``gravcomp``), as the
+  real Franka's controller does, so the servos track without sagging;
+* start-state diversity: the 7 arm joints start at FrankaKitchen's pose plus uniform noise
+  of ``init_joint_noise`` rad, so the expert and the learner see different starts per seed;
+* a RealSense D435 camera over the robot's shoulder that sees the microwave and the stove.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils.ezpickle import EzPickle
+from gymnasium_robotics.core import GoalEnv
+from gymnasium_robotics.envs.franka_kitchen.franka_env import FrankaRobot
+from gymnasium_robotics.envs.franka_kitchen.kitchen_env import BONUS_THRESH, OBS_ELEMENT_GOALS
+
+from lgr2_ros.envs.camera import D435_FOVY_DEG, CameraInfo, RealSenseCamera
+
+KITCHEN_MODEL = "../assets/kitchen_franka/kitchen_assets/kitchen_env_model.xml"
+CAMERA_NAME = "d435"
+# Over the robot's right shoulder, looking at the microwave handle / bottom-left knob area.
+CAMERA_POS = np.array([-0.05, -0.55, 2.55])
+CAMERA_TARGET = np.array([-0.6, 0.55, 1.95])
+
+# FrankaKitchen-v1's start state (gymnasium_robotics KitchenEnv.__init__ sets this qpos).
+FRANKA_KITCHEN_INIT_QPOS = np.array([
+    1.48388023e-01, -1.76848573e00, 1.84390296e00, -2.47685760e00, 2.60252026e-01, 7.12533105e-01,
+    1.59515394e00, 4.79267505e-02, 3.71350919e-02, -2.66279850e-04, -5.18043486e-05, 3.12877220e-05,
+    -4.51199853e-05, -3.90842156e-06, -4.22629655e-05, 6.28065475e-05, 4.04984708e-05, 4.62730939e-04,
+    -2.26906415e-04, -4.65501369e-04, -6.44129196e-03, -1.77048263e-03, 1.08009684e-03, -2.69397440e-01,
+    3.50383255e-01, 1.61944683e00, 1.00618764e00, 4.06395120e-03, -6.62095997e-03, -2.68278933e-04,
+])
+
+GOAL_JOINTS = ("microwave", "knob_Joint_2", "bottom_left_burner")
+DEFAULT_GOAL = np.concatenate([OBS_ELEMENT_GOALS["microwave"], OBS_ELEMENT_GOALS["bottom burner"]])
+ARM_DOF = 7
+N_ROBOT = 9
+ARM_BODIES = tuple(f"panda0_link{i}" for i in range(1, 8)) + ("panda0_leftfinger", "panda0_rightfinger")
+EE_SITE = "end_effector"
+# The end-effector target is kept inside this world box (covers microwave, stove and start pose).
+EE_LOW = np.array([-1.10, -0.10, 1.55])
+EE_HIGH = np.array([0.30, 0.75, 2.50])
+
+
+def _look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Quaternion of a MuJoCo camera at ``pos`` whose -z looks at ``target`` with world z up."""
+    fwd = (target - pos) / np.linalg.norm(target - pos)
+    x = np.cross(fwd, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(x, fwd)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.column_stack([x, y, -fwd]).ravel())
+    return quat
+
+
+class _KitchenRobot(FrankaRobot):
+    """FrankaKitchen-v1's robot simulation on the kitchen model plus our camera and gravcomp.
+
+    The model cannot gain a camera once compiled, so the kitchen MJCF is edited as an MjSpec
+    before compiling; everything else (assets, joints, actuators, config) is theirs.
+    """
+
+    def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        spec = mujoco.MjSpec.from_file(self.fullpath)
+        spec.worldbody.add_camera(
+            name=CAMERA_NAME, pos=CAMERA_POS, quat=_look_at_quat(CAMERA_POS, CAMERA_TARGET), fovy=D435_FOVY_DEG
+        )
+        for name in ARM_BODIES:
+            spec.body(name).gravcomp = 1.0
+        model = spec.compile()
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
+        return model, mujoco.MjData(model)
+
+
+class KitchenEnv(GoalEnv, EzPickle):
+    """Open the microwave and turn the bottom-burner knob, with a Cartesian 4-d action.
+
+    Observation (62,): end-effector xyz (3), robot qpos (9) and qvel (9) with FrankaKitchen's
+    observation noise, kitchen object qpos (21) and qvel (20). Goals are
+    ``[microwave, knob, burner slide]`` joint values; success when the microwave is within
+    ``distance_threshold`` of its goal and the (knob, slide) pair is within it too.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 12}
+    task_name = "kitchen"
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        action_scale: float = 0.03,
+        init_joint_noise: float = 0.05,
+        robot_noise_ratio: float = 0.01,
+        object_noise_ratio: float = 0.0005,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        EzPickle.__init__(
+            self, render_mode, width, height, action_scale, init_joint_noise, robot_noise_ratio, object_noise_ratio
+        )
+        self.robot_env = _KitchenRobot(
+            model_path=KITCHEN_MODEL, robot_noise_ratio=robot_noise_ratio, width=width, height=height
+        )
+        self.robot_env.init_qpos = FRANKA_KITCHEN_INIT_QPOS.copy()
+        self.robot_env.init_qvel = np.zeros(self.robot_env.model.nv)
+        self.model = self.robot_env.model
+        self.data = self.robot_env.data
+        self.render_mode = render_mode
+        self.action_scale = float(action_scale)
+        self.max_target_lead = 2.0 * self.action_scale
+        self.init_joint_noise = float(init_joint_noise)
+        self.object_noise_ratio = float(object_noise_ratio)
+        self.distance_threshold = BONUS_THRESH
+        self.dt = self.robot_env.dt
+        self.frame_skip = self.robot_env.frame_skip
+
+        m = self.model
+        self._ee_site = m.site(EE_SITE).id
+        self._goal_qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in GOAL_JOINTS])
+        self.subgoal_low = np.array([m.jnt_range[m.joint(j).id][0] for j in GOAL_JOINTS])
+        self.subgoal_high = np.array([m.jnt_range[m.joint(j).id][1] for j in GOAL_JOINTS])
+        self._q_low = m.jnt_range[:ARM_DOF, 0].copy()
+        self._q_high = m.jnt_range[:ARM_DOF, 1].copy()
+        # The servos are first order (damping / kp = time constant); this gain makes a joint
+        # travel its commanded increment within one control period instead of lagging behind.
+        tau = m.dof_damping[:ARM_DOF] / m.actuator_gainprm[:ARM_DOF, 0]
+        self._servo_gain = 1.0 / (1.0 - np.exp(-self.dt / tau))
+        self._finger_open = m.actuator_ctrlrange[ARM_DOF:N_ROBOT, 1].copy()
+        self._jacp = np.zeros((3, m.nv))
+        self._jacr = np.zeros((3, m.nv))
+        self._q_home = FRANKA_KITCHEN_INIT_QPOS[:ARM_DOF].copy()
+        mujoco.mj_resetData(m, self.data)
+        self.data.qpos[:] = FRANKA_KITCHEN_INIT_QPOS
+        mujoco.mj_forward(m, self.data)
+        self._ee_rot0 = self.data.site_xmat[self._ee_site].reshape(3, 3).copy()
+        self.goal = DEFAULT_GOAL.copy()
+        self.camera = RealSenseCamera(m, CAMERA_NAME, width, height)
+
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float64)
+        n_obs = 6 + 2 * N_ROBOT + (m.nq - N_ROBOT) + (m.nv - N_ROBOT)
+        goal_box = spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64)
+        self.observation_space = spaces.Dict(
+            {
+                "observation": spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float64),
+                "achieved_goal": goal_box,
+                "desired_goal": goal_box,
+            }
+        )
+
+    @property
+    def ee_position(self) -> np.ndarray:
+        """World xyz of the end-effector site (between the fingers)."""
+        return self.data.site_xpos[self._ee_site].copy()
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        """0 where both the microwave and the burner are within the threshold, else -1 (batched)."""
+        return self._success(achieved_goal, desired_goal).astype(np.float64) - 1.0
+
+    def compute_terminated(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> bool:
+        """Never terminates on success: the goal-reaching episodes run to the time limit, as in Fetch."""
+        return False
+
+    def compute_truncated(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> bool:
+        """Time limits come from the TimeLimit wrapper (289 = 17 x 17 steps at registration)."""
+        return False
+
+    def _success(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+        diff = np.asarray(achieved_goal, dtype=float) - np.asarray(desired_goal, dtype=float)
+        micro_ok = np.abs(diff[..., 0]) < self.distance_threshold
+        burner_ok = np.linalg.norm(diff[..., 1:3], axis=-1) < self.distance_threshold
+        return micro_ok & burner_ok
+
+    def _get_obs(self) -> dict[str, np.ndarray]:
+        d, rng = self.data, self.robot_env.np_random
+        robot = self.robot_env
+        robot_q = d.qpos[:N_ROBOT] + robot.robot_noise_ratio * robot.robot_pos_noise_amp[:N_ROBOT] * rng.uniform(
+            -1.0, 1.0, N_ROBOT
+        )
+        robot_v = d.qvel[:N_ROBOT] + robot.robot_noise_ratio * robot.robot_vel_noise_amp[:N_ROBOT] * rng.uniform(
+            -1.0, 1.0, N_ROBOT
+        )
+        obj = np.concatenate([d.qpos[N_ROBOT:], d.qvel[N_ROBOT:]])
+        obj += self.object_noise_ratio * rng.uniform(-1.0, 1.0, obj.shape)
+        return {
+            "observation": np.concatenate([d.site_xpos[self._ee_site], self._ee_target, robot_q, robot_v, obj]),
+            "achieved_goal": d.qpos[self._goal_qadr].copy(),
+            "desired_goal": self.goal.copy(),
+        }
+
+    def _info(self, obs: dict[str, np.ndarray]) -> dict[str, Any]:
+        return {"is_success": float(self._success(obs["achieved_goal"], obs["desired_goal"]))}
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        self.robot_env.reset(seed=seed)
+        rng = self.robot_env.np_random
+        goal = (options or {}).get("goal")
+        self.goal = DEFAULT_GOAL.copy() if goal is None else np.asarray(goal, dtype=np.float64).reshape(3)
+        qpos = FRANKA_KITCHEN_INIT_QPOS.copy()
+        qpos[:ARM_DOF] = np.clip(
+            qpos[:ARM_DOF] + rng.uniform(-self.init_joint_noise, self.init_joint_noise, ARM_DOF),
+            self._q_low,
+            self._q_high,
+        )
+        self.robot_env.set_state(qpos, np.zeros(self.model.nv))
+        self.data.ctrl[:N_ROBOT] = qpos[:N_ROBOT]
+        self._ee_target = self.data.site_xpos[self._ee_site].copy()
+        obs = self._get_obs()
+        return obs, self._info(obs)
+
+    def _arm_targets(self, delta: np.ndarray) -> np.ndarray:
+        """Joint targets that move the end-effector by ``delta`` and restore its start orientation."""
+        m, d = self.model, self.data
+        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self._ee_site)
+        jac = np.vstack([self._jacp[:, :ARM_DOF], self._jacr[:, :ARM_DOF]])
+        rot = d.site_xmat[self._ee_site].reshape(3, 3)
+        rot_err = 0.5 * np.cross(rot.T, self._ee_rot0.T).sum(axis=0)
+        err = np.concatenate([delta, rot_err])
+        jjt = jac @ jac.T
+        jjt[np.diag_indices(6)] += 1e-4
+        j_pinv = jac.T @ np.linalg.inv(jjt)
+        q = d.qpos[:ARM_DOF]
+        null = (np.eye(ARM_DOF) - j_pinv @ jac) @ (0.1 * (self._q_home - q))
+        dq = np.clip(j_pinv @ err + null, -0.2, 0.2)
+        return np.clip(q + self._servo_gain * dq, self._q_low, self._q_high)
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=np.float64).reshape(4)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"KitchenEnv action must be finite, got {a}")
+        a = np.clip(a, -1.0, 1.0)
+        ee = self.data.site_xpos[self._ee_site]
+        target = np.clip(self._ee_target + self.action_scale * a[:3], EE_LOW, EE_HIGH)
+        lead = self.max_target_lead
+        self._ee_target = ee + np.clip(target - ee, -lead, lead)
+        delta = self._ee_target - ee
+        ctrl = np.empty(N_ROBOT)
+        ctrl[:ARM_DOF] = self._arm_targets(delta)
+        ctrl[ARM_DOF:] = 0.5 * (a[3] + 1.0) * self._finger_open
+        self.robot_env.do_simulation(ctrl, self.frame_skip)
+        obs = self._get_obs()
+        info = self._info(obs)
+        reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
+        return obs, reward, False, False, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode == "rgb_array":
+            return self.camera.rgb(self.data)
+        return None
+
+    def render_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
+        """RGB (uint8 HxWx3) and aligned z-depth (float32 HxW, metres) from the D435 camera."""
+        return self.camera.rgb(self.data), self.camera.depth(self.data)
+
+    def camera_info(self) -> CameraInfo:
+        return self.camera.info(self.data)
+
+    def close(self) -> None:
+        self.camera.close()
+        self.robot_env.close()

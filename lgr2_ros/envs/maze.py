@@ -1,0 +1,141 @@
+"""maze: the closed gripper slides at table height through a random four-room maze.
+
+Every grid cell owns a wall box built once into the model; a reset switches on the
+boxes of the new layout (collision on, placed on the table) and parks the others under
+the floor with collision off, so walls are real contact geometry on every episode
+without recompiling the model. Observation: gripper xyz + the flattened wall grid.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+
+from lgr2_ros.envs import workspace as ws
+from lgr2_ros.envs.fetch_frame import ASSETS, FetchFrameEnv
+from lgr2_ros.envs.maze_layout import MazeLayout
+
+WALL_HEIGHT = 0.035  # below the palm (z >= 0.442 at table height), above the fingertips
+_PARKED_Z = -0.5
+
+
+class MazeEnv(FetchFrameEnv):
+    task_name: ClassVar[str] = "maze"
+    xml_file: ClassVar[str] = "maze.xml"
+    distance_threshold: ClassVar[float] = 0.05
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        grid_width: int = ws.MAZE_CELLS,
+        grid_height: int = ws.MAZE_CELLS,
+    ) -> None:
+        self.grid_width = grid_width
+        self.grid_height = grid_height
+        self.layout: MazeLayout | None = None
+        super().__init__(render_mode, width, height)
+        sx, sy = self._cell_size
+        # The gripper's fingers (about 2.4 cm across) stay on the grid.
+        margin = np.array([0.012, 0.014])
+        lo = np.array([ws.MAZE_X_RANGE[0], ws.MAZE_Y_RANGE[0]]) + margin
+        hi = np.array([ws.MAZE_X_RANGE[1], ws.MAZE_Y_RANGE[1]]) - margin
+        self.target_low = np.array([lo[0], lo[1], ws.WORK_Z])
+        self.target_high = np.array([hi[0], hi[1], ws.WORK_Z])
+        self.subgoal_low = np.array([ws.MAZE_X_RANGE[0] + 0.5 * sx, ws.MAZE_Y_RANGE[0] + 0.5 * sy, ws.WORK_Z])
+        self.subgoal_high = np.array([ws.MAZE_X_RANGE[1] - 0.5 * sx, ws.MAZE_Y_RANGE[1] - 0.5 * sy, ws.WORK_Z])
+
+    @property
+    def _cell_size(self) -> tuple[float, float]:
+        return (
+            (ws.MAZE_X_RANGE[1] - ws.MAZE_X_RANGE[0]) / self.grid_width,
+            (ws.MAZE_Y_RANGE[1] - ws.MAZE_Y_RANGE[0]) / self.grid_height,
+        )
+
+    def _build_model(self) -> mujoco.MjModel:
+        spec = mujoco.MjSpec.from_file(str(ASSETS / self.xml_file))
+        sx, sy = self._cell_size
+        for r in range(self.grid_height):
+            for c in range(self.grid_width):
+                geom = spec.worldbody.add_geom()
+                geom.name = f"wall_{r}_{c}"
+                geom.type = mujoco.mjtGeom.mjGEOM_BOX
+                geom.size = [0.5 * sx, 0.5 * sy, 0.5 * WALL_HEIGHT]
+                geom.pos = [0.0, 0.0, _PARKED_Z]
+                geom.material = "wall"
+                geom.contype = 0
+                geom.conaffinity = 0
+        return spec.compile()
+
+    def _bind(self) -> None:
+        first = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "wall_0_0")
+        self._wall_geoms = np.arange(first, first + self.grid_width * self.grid_height)
+        rows, cols = np.divmod(np.arange(self.grid_width * self.grid_height), self.grid_width)
+        sx, sy = self._cell_size
+        self._wall_xy = np.stack(
+            [ws.MAZE_X_RANGE[0] + (cols + 0.5) * sx, ws.MAZE_Y_RANGE[0] + (rows + 0.5) * sy], axis=1
+        )
+
+    def _build_walls(self, layout: MazeLayout) -> None:
+        on = layout.grid.reshape(-1).astype(bool)
+        g = self._wall_geoms
+        self.model.geom_pos[g, :2] = self._wall_xy
+        self.model.geom_pos[g, 2] = np.where(on, ws.TABLE_TOP_Z + 0.5 * WALL_HEIGHT, _PARKED_Z)
+        self.model.geom_contype[g] = on
+        self.model.geom_conaffinity[g] = on
+        self._grid_flat = layout.grid.reshape(-1).astype(np.float64)
+
+    def _cell_xyz(self, cell: tuple[int, int]) -> np.ndarray:
+        assert self.layout is not None
+        x, y = self.layout.cell_center(*cell)
+        return np.array([x, y, ws.WORK_Z])
+
+    def _randomise(self, options: dict[str, Any]) -> None:
+        layout = options.get("layout")
+        if layout is None:
+            layout = MazeLayout.random(self.np_random, self.grid_width, self.grid_height)
+        elif isinstance(layout, dict):
+            layout = MazeLayout.from_dict(layout)
+        if (layout.width, layout.height) != (self.grid_width, self.grid_height):
+            raise ValueError(
+                f"layout is {layout.width}x{layout.height} but this maze is {self.grid_width}x{self.grid_height}"
+            )
+        self.layout = layout
+        self._build_walls(layout)
+        gates = set(layout.gates)
+        rooms = [c for c in layout.free_cells() if c not in gates]
+        if "start" in options:
+            start = (int(options["start"][0]), int(options["start"][1]))
+            if layout.is_wall(*start):
+                raise ValueError(f"start cell {start} is inside a wall")
+        else:
+            start = rooms[self.np_random.integers(len(rooms))]
+        self.start_cell = start
+        candidates = [c for c in rooms if c != start]
+        goal_cell = candidates[self.np_random.integers(len(candidates))]
+        self._set_gripper(self._cell_xyz(start), 0.0)
+        self.goal = self._cell_xyz(goal_cell)
+
+    def _validated_goal(self, goal: Any) -> np.ndarray:
+        g = super()._validated_goal(goal)
+        assert self.layout is not None
+        cell = self.layout.cell_of(g[0], g[1])
+        if self.layout.is_wall(*cell):
+            raise ValueError(f"goal {g.round(3).tolist()} lies inside a maze wall (cell {cell})")
+        return np.array([g[0], g[1], ws.WORK_Z])
+
+    def _apply_action(self, a: np.ndarray) -> None:
+        target = self.data.qpos[0:3] + self.action_scale * a[:3]
+        self.data.ctrl[0:3] = np.clip(target, self.target_low, self.target_high)
+        self.data.ctrl[3] = 0.0
+
+    def _get_obs(self) -> dict[str, np.ndarray]:
+        grip = self.data.qpos[0:3].copy()
+        return {
+            "observation": np.concatenate([grip, self._grid_flat]),
+            "achieved_goal": grip,
+            "desired_goal": self.goal.copy(),
+        }

@@ -1,0 +1,98 @@
+"""r_phi: the language reward as a vectorised numpy function over batches of achieved goals.
+
+    r_phi(ag, g) = -1{d(ag, g) > eps} - w_d * d(ag, g) - w_p * togo(ag, path(g))
+
+- ``d`` is the task's goal distance: the Euclidean norm for the xyz tasks; for the kitchen
+  the largest of the per-sub-task norms (microwave, knob), so d <= eps means every
+  sub-task is done, as FrankaKitchen-v1 scores them. 0 on success, -1 otherwise.
+- ``togo`` is the distance still to travel along the path waypoints[0] -> ... -> g: the
+  distance from ``ag`` to the nearest point of the polyline plus the path length left from
+  there. It grows away from the path and shrinks towards the goal, so it densifies the
+  reward along the instructed route; with no waypoints it is the distance to ``g``.
+- ``w_d`` and ``w_p`` default to 0, so the default r_phi is exactly the task's sparse reward.
+
+The reward depends only on achieved goals and goals, never on the policy, so relabelled
+higher-level transitions stay stationary (DESIGN.md section 5). For HER the goal argument
+replaces g* per sample; the waypoints, tolerance and weights stay those of the instruction.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lgr2_ros.language.tasks import spec
+
+if TYPE_CHECKING:
+    from lgr2_ros.language.params import RewardParams
+
+
+class RewardFunction:
+    """``f(achieved)`` or ``f(achieved, goal)``: (N, G) [, (N, G) or (G,)] -> (N,) float32 rewards.
+
+    A single (G,) achieved goal gives a 0-d result. Built by ``RewardParams.compile()``.
+    """
+
+    def __init__(self, params: RewardParams) -> None:
+        task = spec(params.task)
+        self.params = params
+        self.tolerance = float(params.tolerance)
+        self.distance_weight = float(params.distance_weight)
+        self.waypoint_weight = float(params.waypoint_weight)
+        self.goal_dim = task.goal_dim
+        self._groups = [np.asarray(g) for g in task.groups]
+        self._goal = None if params.goal_source == "env" else np.asarray(params.goal, dtype=np.float64)
+        self._waypoints = np.asarray(params.waypoints, dtype=np.float64).reshape(-1, task.goal_dim)
+
+    def _goal_for(self, achieved: np.ndarray, goal: np.ndarray | None) -> np.ndarray:
+        if goal is None:
+            if self._goal is None:
+                raise ValueError("the goal comes from the environment (random bin): pass goal=desired_goal")
+            return self._goal
+        return self._achieved(goal, "goal")
+
+    def _achieved(self, x: np.ndarray, what: str = "achieved goal") -> np.ndarray:
+        a = np.asarray(x, dtype=np.float64)
+        if a.ndim == 0 or a.shape[-1] != self.goal_dim:
+            raise ValueError(f"{what} has shape {a.shape}; the {self.params.task} goal has {self.goal_dim} components")
+        return a
+
+    def distance(self, achieved: np.ndarray, goal: np.ndarray | None = None) -> np.ndarray:
+        """The task distance d (see the module docstring), shape achieved.shape[:-1]."""
+        a = self._achieved(achieved)
+        diff = a - self._goal_for(a, goal)
+        if len(self._groups) == 1:
+            return np.sqrt(np.einsum("...i,...i->...", diff, diff))
+        return np.max(np.stack([np.linalg.norm(diff[..., g], axis=-1) for g in self._groups]), axis=0)
+
+    def success(self, achieved: np.ndarray, goal: np.ndarray | None = None) -> np.ndarray:
+        return self.distance(achieved, goal) <= self.tolerance
+
+    def togo(self, achieved: np.ndarray, goal: np.ndarray | None = None) -> np.ndarray:
+        """Distance left along waypoints -> goal (see the module docstring), vectorised over segments."""
+        a = self._achieved(achieved)
+        g = np.broadcast_to(self._goal_for(a, goal), a.shape)
+        if len(self._waypoints) == 0:
+            return np.linalg.norm(a - g, axis=-1)
+        # Path points (..., P, G): the fixed waypoints then the (per-sample) goal.
+        wps = np.broadcast_to(self._waypoints, (*a.shape[:-1], *self._waypoints.shape))
+        pts = np.concatenate([wps, g[..., None, :]], axis=-2)
+        start, end = pts[..., :-1, :], pts[..., 1:, :]
+        seg = end - start
+        seg_len = np.linalg.norm(seg, axis=-1)
+        rel = a[..., None, :] - start
+        t = np.clip(np.einsum("...si,...si->...s", rel, seg) / np.maximum(seg_len**2, 1e-12), 0.0, 1.0)
+        off = np.linalg.norm(rel - t[..., None] * seg, axis=-1)
+        # Length left after each segment: reversed cumulative sum of the later segments.
+        after = np.cumsum(seg_len[..., ::-1], axis=-1)[..., ::-1] - seg_len
+        return np.min(off + (1.0 - t) * seg_len + after, axis=-1)
+
+    def __call__(self, achieved: np.ndarray, goal: np.ndarray | None = None) -> np.ndarray:
+        d = self.distance(achieved, goal)
+        r = -(d > self.tolerance).astype(np.float64)
+        if self.distance_weight:
+            r = r - self.distance_weight * d
+        if self.waypoint_weight:
+            r = r - self.waypoint_weight * self.togo(achieved, goal)
+        return r.astype(np.float32)
