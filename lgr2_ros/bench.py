@@ -1,4 +1,7 @@
-"""``lgr2 bench NAME``: speed benchmarks, each printing one JSON object on stdout."""
+"""``lgr2 bench NAME [ARGS]``: speed benchmarks, each printing one JSON object on stdout.
+
+Only the chosen benchmark's module is imported (the env bench does not load torch).
+"""
 
 from __future__ import annotations
 
@@ -14,11 +17,12 @@ BENCHES: dict[str, str] = {
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="bench", required=True, metavar="NAME")
-    for name, module_name in BENCHES.items():
-        module = importlib.import_module(module_name)
-        module.add_arguments(sub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0]))
+    parser.add_argument("name", choices=list(BENCHES), help="which benchmark")
+    parser.add_argument("args", nargs=argparse.REMAINDER, help="the benchmark's own options (NAME --help)")
 
 
 def run(args: argparse.Namespace) -> int:
-    return int(importlib.import_module(BENCHES[args.bench]).run(args) or 0)
+    module = importlib.import_module(BENCHES[args.name])
+    parser = argparse.ArgumentParser(prog=f"lgr2 bench {args.name}", description=module.__doc__)
+    module.add_arguments(parser)
+    return int(module.run(parser.parse_args(args.args)) or 0)

@@ -47,7 +47,10 @@ class BinEnv(PickPlaceEnv):
     def _sample_bin_xy(self, options: dict[str, Any]) -> np.ndarray:
         if "bin" in options:
             xy = np.asarray(options["bin"], dtype=float).reshape(-1)[:2]
-            if not (ws.BIN_X_RANGE[0] <= xy[0] <= ws.BIN_X_RANGE[1] and ws.BIN_Y_RANGE[0] <= xy[1] <= ws.BIN_Y_RANGE[1]):
+            if not (
+                ws.BIN_X_RANGE[0] <= xy[0] <= ws.BIN_X_RANGE[1]
+                and ws.BIN_Y_RANGE[0] <= xy[1] <= ws.BIN_Y_RANGE[1]
+            ):
                 raise ValueError(f"bin centre {xy.tolist()} would put the bin's walls off the table")
             return xy
         low = np.maximum(ws.TABLE_CENTER - self.bin_range, [ws.BIN_X_RANGE[0], ws.BIN_Y_RANGE[0]])
@@ -70,7 +73,9 @@ class BinEnv(PickPlaceEnv):
     def _validated_goal(self, goal: Any) -> np.ndarray:
         g = super()._validated_goal(goal)
         if np.max(np.abs(g[:2] - self.bin_pos[:2])) > ws.BIN_INNER_HALF - ws.BLOCK_HALF:
-            raise ValueError(f"goal {g.round(3).tolist()} is not inside the bin at {self.bin_pos[:2].round(3).tolist()}")
+            raise ValueError(
+                f"goal {g.round(3).tolist()} is not inside the bin at {self.bin_pos[:2].round(3).tolist()}"
+            )
         return g
 
     def _get_obs(self) -> dict[str, np.ndarray]:

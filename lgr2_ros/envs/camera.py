@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
 # D435 colour stream at 640x480: fx = fy ~ 615 px, i.e. a vertical field of view of ~42.6 deg.
 D435_FOVY_DEG = 42.6

@@ -100,7 +100,11 @@ class MazeExpert:
 
     def _center(self, cell: tuple[int, int]) -> np.ndarray:
         return np.array(
-            [ws.MAZE_X_RANGE[0] + (cell[1] + 0.5) * self.sx, ws.MAZE_Y_RANGE[0] + (cell[0] + 0.5) * self.sy, ws.WORK_Z]
+            [
+                ws.MAZE_X_RANGE[0] + (cell[1] + 0.5) * self.sx,
+                ws.MAZE_Y_RANGE[0] + (cell[0] + 0.5) * self.sy,
+                ws.WORK_Z,
+            ]
         )
 
     def _next_cell(self, grid: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> tuple[int, int]:

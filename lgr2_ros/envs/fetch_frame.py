@@ -11,9 +11,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, ClassVar
 
+import gymnasium as gym
 import mujoco
 import numpy as np
-import gymnasium as gym
 from gymnasium import spaces
 
 from lgr2_ros.envs import workspace as ws
@@ -54,7 +54,9 @@ class FetchFrameEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, width: int = 640, height: int = 480) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         self.render_mode = render_mode
         self.model = self._build_model()
         self.data = mujoco.MjData(self.model)
@@ -69,10 +71,7 @@ class FetchFrameEnv(gym.Env):
         self._bind()
         obs = self._reset_sim({})
         self.observation_space = spaces.Dict(
-            {
-                k: spaces.Box(-np.inf, np.inf, shape=v.shape, dtype=np.float64)
-                for k, v in obs.items()
-            }
+            {k: spaces.Box(-np.inf, np.inf, shape=v.shape, dtype=np.float64) for k, v in obs.items()}
         )
 
     # -- subclass hooks -------------------------------------------------------------------

@@ -234,13 +234,24 @@ class KitchenEnv(GoalEnv, EzPickle):
         rot = d.site_xmat[self._ee_site].reshape(3, 3)
         rot_err = 0.5 * np.cross(rot.T, self._ee_rot0.T).sum(axis=0)
         err = np.concatenate([delta, rot_err])
+        q = d.qpos[:ARM_DOF]
+        dq = self._dls(jac, err, q)
+        # A joint pinned at its limit cannot help: drop it from the Jacobian and solve again,
+        # so the other joints take over instead of the whole step being lost to the clip.
+        pinned = ((q + dq <= self._q_low + 1e-3) & (dq < 0)) | ((q + dq >= self._q_high - 1e-3) & (dq > 0))
+        if pinned.any():
+            jac[:, pinned] = 0.0
+            dq = self._dls(jac, err, q)
+            dq[pinned] = 0.0
+        return np.clip(q + self._servo_gain * np.clip(dq, -0.2, 0.2), self._q_low, self._q_high)
+
+    def _dls(self, jac: np.ndarray, err: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Damped least squares step plus a null-space pull towards the start posture."""
         jjt = jac @ jac.T
         jjt[np.diag_indices(6)] += 1e-4
         j_pinv = jac.T @ np.linalg.inv(jjt)
-        q = d.qpos[:ARM_DOF]
         null = (np.eye(ARM_DOF) - j_pinv @ jac) @ (0.1 * (self._q_home - q))
-        dq = np.clip(j_pinv @ err + null, -0.2, 0.2)
-        return np.clip(q + self._servo_gain * dq, self._q_low, self._q_high)
+        return j_pinv @ err + null
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         a = np.asarray(action, dtype=np.float64).reshape(4)

@@ -1,9 +1,11 @@
 """maze: the closed gripper slides at table height through a random four-room maze.
 
-Every grid cell owns a wall box built once into the model; a reset switches on the
-boxes of the new layout (collision on, placed on the table) and parks the others under
-the floor with collision off, so walls are real contact geometry on every episode
-without recompiling the model. Observation: gripper xyz + the flattened wall grid.
+Every grid cell owns a wall box built once into the model at its place on the table; a
+reset switches on the boxes of the new layout (collision on, visible) and off the others
+(no collision, in a geom group the renderer hides), so walls are real contact geometry
+on every episode without recompiling the model. The boxes never move: MuJoCo's
+mid-phase bounding volumes are computed at compile time from where they stand.
+Observation: gripper xyz + the flattened wall grid.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from lgr2_ros.envs.fetch_frame import ASSETS, FetchFrameEnv
 from lgr2_ros.envs.maze_layout import MazeLayout
 
 WALL_HEIGHT = 0.035  # below the palm (z >= 0.442 at table height), above the fingertips
-_PARKED_Z = -0.5
+_HIDDEN_GROUP = 5  # not among the geom groups (0-2) a default scene renders
 
 
 class MazeEnv(FetchFrameEnv):
@@ -46,7 +48,9 @@ class MazeEnv(FetchFrameEnv):
         self.target_low = np.array([lo[0], lo[1], ws.WORK_Z])
         self.target_high = np.array([hi[0], hi[1], ws.WORK_Z])
         self.subgoal_low = np.array([ws.MAZE_X_RANGE[0] + 0.5 * sx, ws.MAZE_Y_RANGE[0] + 0.5 * sy, ws.WORK_Z])
-        self.subgoal_high = np.array([ws.MAZE_X_RANGE[1] - 0.5 * sx, ws.MAZE_Y_RANGE[1] - 0.5 * sy, ws.WORK_Z])
+        self.subgoal_high = np.array(
+            [ws.MAZE_X_RANGE[1] - 0.5 * sx, ws.MAZE_Y_RANGE[1] - 0.5 * sy, ws.WORK_Z]
+        )
 
     @property
     def _cell_size(self) -> tuple[float, float]:
@@ -64,28 +68,24 @@ class MazeEnv(FetchFrameEnv):
                 geom.name = f"wall_{r}_{c}"
                 geom.type = mujoco.mjtGeom.mjGEOM_BOX
                 geom.size = [0.5 * sx, 0.5 * sy, 0.5 * WALL_HEIGHT]
-                geom.pos = [0.0, 0.0, _PARKED_Z]
+                geom.pos = [
+                    ws.MAZE_X_RANGE[0] + (c + 0.5) * sx,
+                    ws.MAZE_Y_RANGE[0] + (r + 0.5) * sy,
+                    ws.TABLE_TOP_Z + 0.5 * WALL_HEIGHT,
+                ]
                 geom.material = "wall"
-                geom.contype = 0
-                geom.conaffinity = 0
         return spec.compile()
 
     def _bind(self) -> None:
         first = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "wall_0_0")
         self._wall_geoms = np.arange(first, first + self.grid_width * self.grid_height)
-        rows, cols = np.divmod(np.arange(self.grid_width * self.grid_height), self.grid_width)
-        sx, sy = self._cell_size
-        self._wall_xy = np.stack(
-            [ws.MAZE_X_RANGE[0] + (cols + 0.5) * sx, ws.MAZE_Y_RANGE[0] + (rows + 0.5) * sy], axis=1
-        )
 
     def _build_walls(self, layout: MazeLayout) -> None:
         on = layout.grid.reshape(-1).astype(bool)
         g = self._wall_geoms
-        self.model.geom_pos[g, :2] = self._wall_xy
-        self.model.geom_pos[g, 2] = np.where(on, ws.TABLE_TOP_Z + 0.5 * WALL_HEIGHT, _PARKED_Z)
         self.model.geom_contype[g] = on
         self.model.geom_conaffinity[g] = on
+        self.model.geom_group[g] = np.where(on, 0, _HIDDEN_GROUP)
         self._grid_flat = layout.grid.reshape(-1).astype(np.float64)
 
     def _cell_xyz(self, cell: tuple[int, int]) -> np.ndarray:
@@ -101,7 +101,8 @@ class MazeEnv(FetchFrameEnv):
             layout = MazeLayout.from_dict(layout)
         if (layout.width, layout.height) != (self.grid_width, self.grid_height):
             raise ValueError(
-                f"layout is {layout.width}x{layout.height} but this maze is {self.grid_width}x{self.grid_height}"
+                f"layout is {layout.width}x{layout.height} "
+                f"but this maze is {self.grid_width}x{self.grid_height}"
             )
         self.layout = layout
         self._build_walls(layout)

@@ -51,7 +51,9 @@ class MazeLayout:
         return None
 
     @classmethod
-    def random(cls, rng: np.random.Generator, width: int = MAZE_CELLS, height: int = MAZE_CELLS) -> MazeLayout:
+    def random(
+        cls, rng: np.random.Generator, width: int = MAZE_CELLS, height: int = MAZE_CELLS
+    ) -> MazeLayout:
         """Walls at random interior lines, a gate drawn inside each segment (never at the border)."""
         wall_col = int(rng.integers(2, width - 2))
         wall_row = int(rng.integers(2, height - 2))
@@ -108,12 +110,7 @@ class MazeLayout:
     def room_cells(self, room: str) -> list[tuple[int, int]]:
         if room not in ROOMS:
             raise ValueError(f"unknown room {room!r}; rooms are {', '.join(ROOMS)}")
-        return [
-            (r, c)
-            for r in range(self.height)
-            for c in range(self.width)
-            if self.room_of(r, c) == room
-        ]
+        return [(r, c) for r in range(self.height) for c in range(self.width) if self.room_of(r, c) == room]
 
     def free_cells(self) -> list[tuple[int, int]]:
         g = self.grid

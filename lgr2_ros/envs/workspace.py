@@ -44,6 +44,7 @@ def in_workspace(p: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     p = np.asarray(p, dtype=float)
     return np.all((p >= WORKSPACE_LOW - tol) & (p <= WORKSPACE_HIGH + tol), axis=-1)
 
+
 # Bin: an open box on the table; a block resting on its floor has its centre at BIN_GOAL_Z.
 BIN_INNER_HALF = 0.05
 BIN_WALL = 0.005

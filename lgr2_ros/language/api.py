@@ -143,7 +143,8 @@ def describe_api(task: str) -> str:
 def _cell_center(row: int, col: int, width: int, height: int) -> list[float]:
     sx = (ws.MAZE_X_RANGE[1] - ws.MAZE_X_RANGE[0]) / width
     sy = (ws.MAZE_Y_RANGE[1] - ws.MAZE_Y_RANGE[0]) / height
-    return [ws.MAZE_X_RANGE[0] + (col + 0.5) * sx, ws.MAZE_Y_RANGE[0] + (row + 0.5) * sy, TABLE_HEIGHT]
+    center = (ws.MAZE_X_RANGE[0] + (col + 0.5) * sx, ws.MAZE_Y_RANGE[0] + (row + 0.5) * sy, TABLE_HEIGHT)
+    return [round(v, 9) for v in center]
 
 
 def interpret(
@@ -218,10 +219,10 @@ def _interpret_bin(
     waypoints = points[:-1] if final_in_bin else points
     if bin_call.name == "place_Bin":
         center = list(bin_call.args)
-        goal = points[-1] if final_in_bin else [center[0], center[1], BIN_REST_Z]
+        goal = points[-1] if final_in_bin else [center[0], center[1], round(BIN_REST_Z, 9)]
         out.update(goal=goal, bin_center=center, goal_source="instruction")
     else:
         # Shown for reference only: the environment's bin centre replaces it each episode.
-        out.update(goal=[*ws.TABLE_CENTER.tolist(), BIN_REST_Z], bin_center=None, goal_source="env")
+        out.update(goal=[*ws.TABLE_CENTER.tolist(), round(BIN_REST_Z, 9)], bin_center=None, goal_source="env")
     out["waypoints"] = waypoints
     return out

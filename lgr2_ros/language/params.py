@@ -177,7 +177,11 @@ def _vector(v: Any, dim: int, what: str) -> list[float]:
 
 
 def _fmt(v: float) -> str:
-    return f"{v:.3f}".rstrip("0").rstrip(".") if abs(v) < 1e6 else f"{v:g}"
+    """Lengths and angles as people write them: at least 2 decimals, at most 4 (0.80, 1.105)."""
+    if abs(v) >= 1e4:
+        return f"{v:g}"
+    s = f"{v:.4f}".rstrip("0")
+    return s + "0" * max(0, 2 - len(s.split(".")[1]))
 
 
 def _check_reach(p: list[float], what: str, low_z: float = TABLE_HEIGHT) -> None:

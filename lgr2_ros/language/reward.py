@@ -55,7 +55,7 @@ class RewardFunction:
     def _achieved(self, x: np.ndarray, what: str = "achieved goal") -> np.ndarray:
         a = np.asarray(x, dtype=np.float64)
         if a.ndim == 0 or a.shape[-1] != self.goal_dim:
-            raise ValueError(f"{what} has shape {a.shape}; the {self.params.task} goal has {self.goal_dim} components")
+            raise ValueError(f"{what} has shape {a.shape}; a {self.params.task} goal has {self.goal_dim}")
         return a
 
     def distance(self, achieved: np.ndarray, goal: np.ndarray | None = None) -> np.ndarray:

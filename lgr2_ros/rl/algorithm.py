@@ -1,0 +1,71 @@
+"""The interface between the trainer and a learning algorithm, and the algorithm registry.
+
+The trainer only schedules: it asks an algorithm to collect an episode, to take n
+gradient updates, for a policy to evaluate, for its state (checkpoints) and to export
+itself. Everything algorithm-specific (one level or two, HER, r_phi, demonstrations)
+lives behind this interface, so a new algorithm is one class plus one registry line.
+"""
+
+from __future__ import annotations
+
+import importlib
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import ClassVar
+
+import gymnasium as gym
+
+from lgr2_ros.rl.config import Config
+from lgr2_ros.rl.evaluation import Policy
+
+# name -> "module:Class"; imported on first use so `lgr2 train --algo sac` never imports the hierarchy.
+ALGORITHMS: dict[str, str] = {
+    "sac": "lgr2_ros.rl.sac_her:SACHER",
+    "l2r": "lgr2_ros.rl.l2r:L2R",
+}
+
+
+class Algorithm(ABC):
+    """One trainable agent for one task. Subclasses set ``name`` and ``kind`` (export format)."""
+
+    name: ClassVar[str]
+    kind: ClassVar[str] = "flat"
+
+    def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
+        self.env, self.task, self.cfg, self.seed = env, task, cfg, seed
+
+    @abstractmethod
+    def collect_episode(self, env: gym.Env, seed: int, random_actions: bool) -> dict[str, float]:
+        """Run one exploration episode from ``env.reset(seed=seed)``, store it; return at least
+        ``steps``, ``success`` and ``return``."""
+
+    @abstractmethod
+    def update(self, n: int) -> dict[str, float]:
+        """Take ``n`` gradient updates; return their mean metrics (one host sync per call)."""
+
+    @abstractmethod
+    def eval_policy(self) -> Policy:
+        """The deterministic policy to evaluate (the same one ``export`` writes)."""
+
+    @abstractmethod
+    def state_dict(self) -> dict:
+        """Everything needed to continue bit for bit: networks, optimisers, replay, RNGs."""
+
+    @abstractmethod
+    def load_state_dict(self, state: dict) -> None: ...
+
+    @abstractmethod
+    def export(self, folder: Path, info: dict) -> Path:
+        """Write a deployable policy folder; ``info`` adds training steps and eval success."""
+
+
+def register_algorithm(name: str, target: str) -> None:
+    """Add an algorithm ("module:Class") without editing this file, e.g. from a plug-in."""
+    ALGORITHMS[name] = target
+
+
+def algorithm_class(name: str) -> type[Algorithm]:
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; choose from {sorted(ALGORITHMS)}")
+    module_name, cls_name = ALGORITHMS[name].split(":")
+    return getattr(importlib.import_module(module_name), cls_name)

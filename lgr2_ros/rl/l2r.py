@@ -1,0 +1,50 @@
+"""The L2R baseline: single-level SAC + HER that optimises the language reward r_phi.
+
+The paper's L2R optimises the translated reward with MuJoCo MPC; here, as in the paper's
+comparison (section 5), an RL agent replaces the MPC. The reward parameters come from the
+language stage (``RewardParams`` JSON, e.g. written by ``lgr2 translate``) given as
+``cfg.extra["reward_params"]`` (a path or a dict); HER replaces g* per sample while the
+instruction's tolerance, waypoints and weights stay. Without parameters, r_phi is the
+task's sparse reward, which is also what default RewardParams compile to.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from lgr2_ros.rl.config import Config
+from lgr2_ros.rl.replay import RewardFn, env_reward_fn
+from lgr2_ros.rl.sac_her import SACHER
+
+
+def language_reward(env: gym.Env, reward_params: str | dict | None) -> tuple[RewardFn, dict | None]:
+    """r_phi as ``(achieved (N, G), goal (N, G)) -> (N,)`` and the parameters it came from."""
+    if reward_params is None:
+        return env_reward_fn(env), None
+    from lgr2_ros.language import RewardParams
+
+    data = reward_params if isinstance(reward_params, dict) else json.loads(Path(reward_params).read_text())
+    params = RewardParams.from_dict(data).validated()
+    r_phi = params.compile()
+
+    def reward(achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        return np.asarray(r_phi(achieved, goal), np.float32)
+
+    return reward, params.to_dict()
+
+
+class L2R(SACHER):
+    name: ClassVar[str] = "l2r"
+
+    def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
+        reward_fn, self.reward_params = language_reward(env, cfg.extra.get("reward_params"))
+        super().__init__(env, task, cfg, seed, reward_fn=reward_fn)
+
+    def metadata(self, info: dict) -> dict:
+        return {**super().metadata(info), "reward_params": self.reward_params,
+                "reward": "r_phi" if self.reward_params else "task sparse reward (no reward params given)"}
