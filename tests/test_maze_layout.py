@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -82,4 +84,4 @@ def test_shortest_path_avoids_walls() -> None:
     path = layout.shortest_path((0, 0), (10, 10))
     assert path[0] == (0, 0) and path[-1] == (10, 10)
     assert all(not layout.is_wall(*c) for c in path)
-    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(path, path[1:], strict=False))
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in itertools.pairwise(path))

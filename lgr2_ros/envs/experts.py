@@ -8,12 +8,12 @@ makes the experts recover by themselves when a grasp slips.
 
 from __future__ import annotations
 
-from collections import deque
 from typing import Any, Protocol
 
 import numpy as np
 
 from lgr2_ros.envs import workspace as ws
+from lgr2_ros.envs.maze_layout import grid_path
 
 _CLOSED, _OPEN = -1.0, 1.0
 
@@ -107,25 +107,6 @@ class MazeExpert:
             ]
         )
 
-    def _next_cell(self, grid: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> tuple[int, int]:
-        parent: dict[tuple[int, int], tuple[int, int] | None] = {start: None}
-        todo = deque([start])
-        while todo:
-            cur = todo.popleft()
-            if cur == goal:
-                break
-            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-                n = (cur[0] + dr, cur[1] + dc)
-                if 0 <= n[0] < self.h and 0 <= n[1] < self.w and not grid[n] and n not in parent:
-                    parent[n] = cur
-                    todo.append(n)
-        if goal not in parent:
-            return start
-        step = goal
-        while parent[step] is not None and parent[step] != start:
-            step = parent[step]  # type: ignore[assignment]
-        return step
-
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         o = obs["observation"]
         grip = o[0:3]
@@ -134,7 +115,10 @@ class MazeExpert:
         here, there = self._cell(grip), self._cell(goal)
         if here == there:
             return _toward(grip, goal, _CLOSED)
-        nxt = self._next_cell(grid, here, there)
+        try:
+            nxt = grid_path(grid, here, there)[1]
+        except ValueError:  # goal walled off (a malformed observation): stay put
+            return _toward(grip, grip, _CLOSED)
         centre, target = self._center(here), self._center(nxt)
         if nxt[0] != here[0]:  # moving along y: hold x at the cell centre
             target[0] = centre[0]

@@ -26,18 +26,22 @@ OPEN, CLOSE = 1.0, -1.0
 # Aim at or past the goal angles (goal -0.75 and -0.88, tolerance 0.3); the door stops a little
 # short of -0.75 because the arm reaches the handle only up to about -0.75 at this height.
 MICRO_DONE = DEFAULT_GOAL[0] + 0.05
-KNOB_DONE = DEFAULT_GOAL[1] - 0.10
+KNOB_DONE = DEFAULT_GOAL[1] - 0.05
 PULL_LEAD = 0.15
 PULL_SPEED = 0.5
 HALF_OPEN = 0.5
-PUSH_LEAD = 0.30
+PUSH_LEAD = 0.50
+KNOB_STOP = KNOB_DONE - 0.05
+PUSH_SPEED = 0.5
 PREGRASP_BACK = 0.10
-RETREAT_BACK = 0.12
-# Where the closed fingers push the knob bar: radius from the knob axis, offset behind the bar
-# along the direction of motion (bar half-width + finger half-thickness), and the EE site's
-# distance in front of the knob body along the axis (fingertips overlap the bar by ~2 cm).
+RETREAT_BACK = 0.07
+# Where the closed fingers push the knob bar: radius from the knob axis, offset behind the bar's
+# centre line along the direction of motion (bar half-width 0.014 + fingertip half-thickness
+# 0.016 = touching; the start point keeps 2 cm clear), and the EE site's distance in front of the
+# knob body along its axis (the fingertips then overlap the bar by ~2 cm).
 PUSH_RADIUS = 0.035
-PUSH_BEHIND = 0.040
+PUSH_BEHIND = 0.030
+START_BEHIND = 0.050
 PUSH_DEPTH = 0.080
 PANEL_CLEAR = 0.17
 SLIP_DIST = 0.05
@@ -88,13 +92,11 @@ class KitchenExpert:
         """World position of the grasp point on the handle bar when the door is at ``door_angle``."""
         return self._hinge + _rotate(self._handle_arm, self._hinge_axis, door_angle)
 
-    def push_point(self, knob_angle: float) -> np.ndarray:
-        """End-effector position that pushes the knob bar towards more negative angles."""
+    def push_point(self, knob_angle: float, behind: float = PUSH_BEHIND) -> np.ndarray:
+        """End-effector position touching the side of the knob bar that leads to negative angles."""
         radial = _rotate(self._bar0, self._knob_axis, knob_angle)
         motion = -np.cross(self._knob_axis, radial)
-        return (
-            self._knob + PUSH_RADIUS * radial - PUSH_BEHIND * motion - PUSH_DEPTH * self._knob_axis
-        )
+        return self._knob + PUSH_RADIUS * radial - behind * motion + PUSH_DEPTH * self._knob_axis
 
     def _goto(self, ee: np.ndarray, target: np.ndarray, grip: float, speed: float = 1.0) -> np.ndarray:
         # Scale the whole step (not each axis) so the motion keeps its direction along an arc.
@@ -140,12 +142,12 @@ class KitchenExpert:
                 self._next("retreat", ee)
             return self._goto(ee, self._hold, OPEN)
         if p == "retreat":
-            target = self._hold + RETREAT_BACK * back
-            if np.linalg.norm(target - ee) < 0.02:
+            # Slide straight back along the fingers until they are clear of the handle.
+            if self._hold[1] - ee[1] > RETREAT_BACK - 0.01 or self._timer > 12:
                 self._next("rise", ee)
-            return self._goto(ee, target, OPEN)
-        start = self.push_point(0.0)
-        clear = start - (PANEL_CLEAR - PUSH_DEPTH) * self._knob_axis
+            return self._goto(ee, self._hold + RETREAT_BACK * back, OPEN)
+        start = self.push_point(0.0, START_BEHIND)
+        clear = start + (PANEL_CLEAR - PUSH_DEPTH) * self._knob_axis
         if p == "rise":
             target = np.array([ee[0], ee[1], clear[2]])
             if abs(target[2] - ee[2]) < 0.02:
@@ -162,7 +164,8 @@ class KitchenExpert:
         if p == "push":
             if knob <= KNOB_DONE:
                 self._next("knob_retreat", ee)
-            return self._goto(ee, self.push_point(knob - PUSH_LEAD), CLOSE)
+            # Press ahead of the bar, but never command past the stop angle: no overshoot.
+            return self._goto(ee, self.push_point(max(knob - PUSH_LEAD, KNOB_STOP)), CLOSE, PUSH_SPEED)
         if p == "knob_retreat":
             target = self._hold + RETREAT_BACK * back
             if np.linalg.norm(target - ee) < 0.02:

@@ -17,6 +17,35 @@ import numpy as np
 from lgr2_ros.envs.workspace import MAZE_CELLS, MAZE_X_RANGE, MAZE_Y_RANGE
 
 ROOMS = ("bottom_left", "bottom_right", "top_left", "top_right")
+Cell = tuple[int, int]
+
+
+def _bfs_parents(grid: np.ndarray, start: Cell, goal: Cell | None = None) -> dict[Cell, Cell | None]:
+    """Breadth-first search over free cells (grid == 0); stops early once ``goal`` is found."""
+    h, w = grid.shape
+    parent: dict[Cell, Cell | None] = {start: None}
+    todo = deque([start])
+    while todo:
+        cur = todo.popleft()
+        if cur == goal:
+            break
+        r, c = cur
+        for n in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)):
+            if 0 <= n[0] < h and 0 <= n[1] < w and not grid[n] and n not in parent:
+                parent[n] = cur
+                todo.append(n)
+    return parent
+
+
+def grid_path(grid: np.ndarray, start: Cell, goal: Cell) -> list[Cell]:
+    """A shortest 4-connected path of free cells from start to goal, both included."""
+    parent = _bfs_parents(grid, start, goal)
+    if goal not in parent:
+        raise ValueError(f"no path from {start} to {goal}")
+    path = [goal]
+    while (prev := parent[path[-1]]) is not None:
+        path.append(prev)
+    return path[::-1]
 
 
 @dataclass(frozen=True)
@@ -117,40 +146,12 @@ class MazeLayout:
         return [(r, c) for r in range(self.height) for c in range(self.width) if not g[r, c]]
 
     def reachable_from(self, start: tuple[int, int]) -> set[tuple[int, int]]:
-        """Free cells reachable from ``start`` by 4-connected moves (breadth-first search)."""
-        g = self.grid
-        seen = {start}
-        todo = deque([start])
-        while todo:
-            r, c = todo.popleft()
-            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-                n = (r + dr, c + dc)
-                if 0 <= n[0] < self.height and 0 <= n[1] < self.width and not g[n] and n not in seen:
-                    seen.add(n)
-                    todo.append(n)
-        return seen
+        """Free cells reachable from ``start`` by 4-connected moves."""
+        return set(_bfs_parents(self.grid, start))
 
     def shortest_path(self, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]]:
         """Cells from start to goal (both included) along a shortest 4-connected path."""
-        g = self.grid
-        parent: dict[tuple[int, int], tuple[int, int] | None] = {start: None}
-        todo = deque([start])
-        while todo:
-            cur = todo.popleft()
-            if cur == goal:
-                break
-            r, c = cur
-            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-                n = (r + dr, c + dc)
-                if 0 <= n[0] < self.height and 0 <= n[1] < self.width and not g[n] and n not in parent:
-                    parent[n] = cur
-                    todo.append(n)
-        if goal not in parent:
-            raise ValueError(f"no path from {start} to {goal}")
-        path = [goal]
-        while parent[path[-1]] is not None:
-            path.append(parent[path[-1]])
-        return path[::-1]
+        return grid_path(self.grid, start, goal)
 
     def to_dict(self) -> dict:
         return {

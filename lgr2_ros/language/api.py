@@ -175,16 +175,14 @@ def interpret(
             width, height = grid
             if not (0 <= row < height and 0 <= col < width):
                 raise ValidationError(
-                    f"line {c.line}: cell (row {row}, column {col}) is outside the "
-                    f"{width} x {height} maze grid"
+                    f"cell (row {row}, column {col}) is outside the {width} x {height} maze grid "
+                    f"(program line {c.line})"
                 )
             points.append(_cell_center(row, col, width, height))
             cells.append([row, col])
         elif c.name in ("generate_Bin", "place_Bin"):
             if bin_call is not None:
-                raise ValidationError(
-                    f"line {c.line}: the bin is placed twice (first on line {bin_call.line})"
-                )
+                raise ValidationError(f"the bin is placed twice (program lines {bin_call.line} and {c.line})")
             bin_call = c
         elif c.name in ("set_microwave_Pos", "set_gas_Knob_Pos"):
             if c.name == "set_microwave_Pos":

@@ -13,6 +13,7 @@ from __future__ import annotations
 import ast
 import math
 import re
+import warnings
 
 from lgr2_ros.language.api import Call, Function, api, describe_api
 from lgr2_ros.language.errors import ParseError
@@ -176,7 +177,10 @@ def parse_program(text: str, task: str) -> list[Call]:
     code, offset = strip_fence(text)
     _check_size(code, offset)
     try:
-        tree = ast.parse(code, mode="exec")
+        with warnings.catch_warnings():
+            # A model's typo ("1.x") must not print interpreter warnings; it fails below or parses.
+            warnings.simplefilter("ignore", SyntaxWarning)
+            tree = ast.parse(code, mode="exec")
     except SyntaxError as e:
         raise ParseError(f"syntax error: {e.msg}", (e.lineno or 1) + offset) from None
     except (ValueError, RecursionError, MemoryError) as e:

@@ -23,7 +23,7 @@
     <texture name="grid" type="2d" builtin="checker" rgb1="0.20 0.22 0.25" rgb2="0.28 0.30 0.33"
              width="256" height="256"/>
     <material name="floor" texture="grid" texrepeat="8 8"/>
-    <material name="table" rgba="0.78 0.72 0.62 1"/>
+    <material name="table" rgba="0.55 0.47 0.38 1"/>
     <material name="gripper" rgba="0.35 0.35 0.40 1"/>
   </asset>
 
