@@ -106,29 +106,32 @@ def test_random_bin_takes_its_goal_from_the_environment() -> None:
     assert "place_Bin(1.2, 0.7)" in placed.program
 
 
+BAD, UNREAD, ANY = ValidationError, InstructionError, TranslationError
+
+
 @pytest.mark.parametrize(
     ("task", "instruction", "error", "reason"),
     [
-        ("pick_place", "move the cube to x 1.3 y 0.8 z 0.8", ValidationError, "z 0.80 is above the highest reachable 0.66"),
-        ("pick_place", "move the cube to x 1.3 y 0.8 z 0.3", ValidationError, "z 0.30 is below the table height 0.42"),
-        ("pick_place", "move the cube to x 1.7 y 0.8 z 0.5", ValidationError, r"x 1.70 is outside the table \(x 1.05..1.55\)"),
-        ("pick_place", "move the cube to x 1.3 y 0.2 z 0.5", ValidationError, "y 0.20 is outside the table"),
-        ("pick_place", "hold the block at 0.42 cm, 0.8 m, 0.5 m", ValidationError, "x 0.0042 is outside the table"),
-        ("pick_place", "move block to x 1.3 y 0.8", InstructionError, "has no height"),
-        ("pick_place", "make me a sandwich", InstructionError, "found no target position"),
-        ("pick_place", "   ", InstructionError, "the instruction is empty"),
-        ("maze", "go to x 1.40 y 0.90 z 0.6", ValidationError, "z 0.60 is not the table height 0.42"),
-        ("maze", "go to cell (12, 3)", ValidationError, r"cell \(row 12, column 3\) is outside the 11 x 11 maze grid"),
-        ("maze", "go to x 2 y 0.9", ValidationError, r"\(2.00, 0.90\) is outside the maze"),
-        ("maze", "go to cell (1.5, 2)", TranslationError, "must be an integer"),
-        ("maze", "fly away", InstructionError, "found no maze target"),
-        ("bin", "put the block in the bin at x 1.54 y 0.8", ValidationError, "puts the bin's walls off the table"),
-        ("bin", "pick up the block", InstructionError, "does not mention the bin"),
-        ("bin", "put the block in the bin at x 1.2 y 0.7 and in the bin at x 1.3 y 0.8", InstructionError, "twice"),
-        ("kitchen", "open the microwave to +0.5", ValidationError, r"microwave 0.50 is outside the joint range \[-2.094, 0\]"),
-        ("kitchen", "open the microwave 200 degrees", ValidationError, "microwave -3.4907 is outside"),
-        ("kitchen", "turn the knob to (-0.88, -0.5)", ValidationError, "knob_b .burner slide. -0.50 is outside"),
-        ("kitchen", "make coffee", InstructionError, "neither the microwave nor the gas knob"),
+        ("pick_place", "cube to x 1.3 y 0.8 z 0.8", BAD, "z 0.80 is above the highest reachable 0.66"),
+        ("pick_place", "cube to x 1.3 y 0.8 z 0.3", BAD, "z 0.30 is below the table height 0.42"),
+        ("pick_place", "cube to x 1.7 y 0.8 z 0.5", BAD, r"x 1.70 is outside the table \(x 1.05..1.55\)"),
+        ("pick_place", "cube to x 1.3 y 0.2 z 0.5", BAD, "y 0.20 is outside the table"),
+        ("pick_place", "hold the block at 0.42 cm, 0.8 m, 0.5 m", BAD, "x 0.0042 is outside the table"),
+        ("pick_place", "move block to x 1.3 y 0.8", UNREAD, "has no height"),
+        ("pick_place", "make me a sandwich", UNREAD, "found no target position"),
+        ("pick_place", "   ", UNREAD, "the instruction is empty"),
+        ("maze", "go to x 1.40 y 0.90 z 0.6", BAD, "z 0.60 is not the table height 0.42"),
+        ("maze", "go to cell (12, 3)", BAD, r"cell \(row 12, column 3\) is outside the 11 x 11 maze grid"),
+        ("maze", "go to x 2 y 0.9", BAD, r"\(2.00, 0.90\) is outside the maze"),
+        ("maze", "go to cell (1.5, 2)", ANY, "must be an integer"),
+        ("maze", "fly away", UNREAD, "found no maze target"),
+        ("bin", "put the block in the bin at x 1.54 y 0.8", BAD, "puts the bin's walls off the table"),
+        ("bin", "pick up the block", UNREAD, "does not mention the bin"),
+        ("bin", "put the block in the bin at x 1.2 y 0.7 and in the bin at x 1.3 y 0.8", UNREAD, "twice"),
+        ("kitchen", "open the microwave to +0.5", BAD, r"microwave 0.50 is outside the joint range \[-2.094"),
+        ("kitchen", "open the microwave 200 degrees", BAD, "microwave -3.4907 is outside"),
+        ("kitchen", "turn the knob to (-0.88, -0.5)", BAD, "knob_b .burner slide. -0.50 is outside"),
+        ("kitchen", "make coffee", UNREAD, "neither the microwave nor the gas knob"),
     ],
 )
 def test_rejections_name_the_reason(task: str, instruction: str, error: type, reason: str) -> None:

@@ -147,12 +147,11 @@ def _cell_center(row: int, col: int, width: int, height: int) -> list[float]:
     return [round(v, 9) for v in center]
 
 
-def interpret(
-    task: str, calls: list[Call], grid: tuple[int, int] = (ws.MAZE_CELLS, ws.MAZE_CELLS)
-) -> dict[str, Any]:
+def interpret(task: str, calls: list[Call], grid: tuple[int, int] | None = None) -> dict[str, Any]:
     """The RewardParams fields a parsed program sets (see the module docstring for the rules).
 
-    ``grid`` is the maze's (width, height) in cells, used to place ``set_Goal_Cell`` targets.
+    ``grid`` is the maze's (width, height) in cells, used to place ``set_Goal_Cell`` targets
+    (default: the standard 11 x 11 grid).
     Raises ValidationError for programs that are well formed but say nothing usable.
     """
     out: dict[str, Any] = {"distance_weight": 0.0, "waypoint_weight": 0.0}
@@ -172,7 +171,7 @@ def interpret(
             final_in_bin = bin_call is not None
         elif c.name == "set_Goal_Cell":
             row, col = int(c.args[0]), int(c.args[1])
-            width, height = grid
+            width, height = grid or (ws.MAZE_CELLS, ws.MAZE_CELLS)
             if not (0 <= row < height and 0 <= col < width):
                 raise ValidationError(
                     f"cell (row {row}, column {col}) is outside the {width} x {height} maze grid "

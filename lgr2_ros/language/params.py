@@ -28,6 +28,7 @@ from lgr2_ros.language.tasks import (
     MAX_HEIGHT,
     MICROWAVE_RANGE,
     TABLE_HEIGHT,
+    TaskSpec,
     spec,
 )
 
@@ -39,6 +40,7 @@ SCHEMA_VERSION = 1
 MAX_WEIGHT = 10.0
 MAX_WAYPOINTS = 32
 GOAL_SOURCES = ("instruction", "env")
+_PROVENANCE = ("instruction", "description", "program", "backend", "model", "prompt_version", "prompt_hash")
 # Points may sit this far outside a limit (float noise from cm/mm conversion).
 _EPS = 1e-9
 
@@ -127,6 +129,12 @@ class RewardParams:
             raise ValidationError(f"goal_source {self.goal_source!r} is not one of {', '.join(GOAL_SOURCES)}")
         if self.goal_source == "env" and self.task != "bin":
             raise ValidationError("only the bin task takes its goal from the environment")
+        for name in _PROVENANCE:
+            if not isinstance(getattr(self, name), str):
+                raise ValidationError(f"{name} must be a string, got {getattr(self, name)!r}")
+        for name, owner in (("goal_cell", "maze"), ("room", "maze"), ("bin_center", "bin")):
+            if self.task != owner and getattr(self, name) is not None:
+                raise ValidationError(f"{name} belongs to the {owner} task, not {self.task}")
         updates: dict[str, Any] = {"goal": goal, "waypoints": wps, "tolerance": tol}
         if self.task == "kitchen":
             for i, p in enumerate([*wps, goal]):
@@ -157,7 +165,7 @@ class RewardParams:
         return RewardFunction(self)
 
 
-def _task(task: Any) -> Any:
+def _task(task: Any) -> TaskSpec:
     try:
         return spec(task)
     except (ValueError, TypeError):

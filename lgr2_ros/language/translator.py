@@ -54,8 +54,7 @@ def translate_program(
     task_spec = spec(task)
     prompts = load_prompts(task)
     calls = parse_program(program, task)
-    grid = (layout.width, layout.height) if layout is not None else None
-    fields = interpret(task, calls, grid) if grid else interpret(task, calls)
+    fields = interpret(task, calls, (layout.width, layout.height) if layout is not None else None)
     params = RewardParams(
         task=task,
         tolerance=task_spec.tolerance,

@@ -79,13 +79,17 @@ def _f(v: float) -> str:
 class _Point:
     """A point being read: each axis holds (value, unit) until the point is complete."""
 
-    def __init__(self, start: int, context: str) -> None:
-        self.start = start
-        self.context = context
+    def __init__(self, context: str) -> None:
+        self.context = context  # the words since the previous point ("... into the bin at")
         self.axes: dict[str, tuple[float, str | None]] = {}
         self.above: float | None = None
         self.cell: tuple[str, str] | None = None
         self.room: str | None = None
+
+    def accepts(self, axis: str) -> bool:
+        """Whether a labelled coordinate still belongs to this point (a repeat starts the next)."""
+        taken = axis in self.axes or (axis == "z" and self.above is not None)
+        return self.cell is None and not taken
 
     def resolve(self) -> dict[str, float]:
         units = {u for _, u in self.axes.values() if u}
@@ -103,21 +107,18 @@ def _points(text: str) -> list[_Point]:
     last_end = 0
 
     def fresh(m: re.Match[str]) -> _Point:
-        nonlocal cur
-        cur = _Point(m.start(), text[last_end : m.start()])
-        points.append(cur)
-        return cur
+        points.append(_Point(text[last_end : m.start()]))
+        return points[-1]
 
     for m in _COORD.finditer(text):
         g = m.groupdict()
         if g["axis"] is not None:
             axis = "z" if g["axis"] == "height" else g["axis"]
-            taken = axis in cur.axes or (axis == "z" and cur.above is not None) if cur else True
-            if cur is None or cur.cell is not None or taken:
+            if cur is None or not cur.accepts(axis):
                 cur = fresh(m)
             cur.axes[axis] = (float(g["lv"]), g["lu"])
         elif g["above"] is not None:
-            if cur is None or cur.cell is not None or "z" in cur.axes or cur.above is not None:
+            if cur is None or not cur.accepts("z"):
                 cur = fresh(m)
             cur.above = float(g["above"]) * _scale(g["au"])
         elif g["t1"] is not None or g["b1"] is not None:
