@@ -55,7 +55,8 @@ def run_task(
 
 def _label(rgb: np.ndarray, text: str) -> np.ndarray:
     img = np.ascontiguousarray(rgb)
-    cv2.putText(img, text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
+    for colour, thickness in (((0, 0, 0), 4), ((255, 255, 255), 2)):  # outlined: readable on any scene
+        cv2.putText(img, text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, colour, thickness, cv2.LINE_AA)
     return img
 
 

@@ -5,12 +5,17 @@ its control period (40 substeps of 2 ms = 0.08 s) and its observation noise. Wha
 
 * a flat goal vector ``[microwave, bottom-burner knob, bottom-burner slide]`` (the joints
   behind FrankaKitchen's "microwave" and "bottom burner" tasks) so HER can relabel it;
-* a Cartesian 4-d action like the Fetch-frame tasks, ``[dx, dy, dz, gripper]`` in [-1, 1]:
-  the end-effector moves by ``action_scale * a[:3]`` metres per step (world frame) while its
-  orientation is held at the start orientation; a damped-least-squares IK step on the 7 arm
-  joints turns that into joint targets for the model's own position actuators. Gripper
-  ``+1`` opens, ``-1`` closes. The arm links are gravity compensated (``gravcomp``), as the
-  real Franka's controller does, so the servos track without sagging;
+* a Cartesian 4-d action like the Fetch-frame tasks, ``[dx, dy, dz, gripper]`` in [-1, 1]
+  (clipped; NaN/inf raise ``ValueError``). ``a[:3] * action_scale`` (default 0.03 m, i.e.
+  0.375 m/s at the 0.08 s period; the scripted expert needs ~165 of the 289 steps) moves a
+  persistent end-effector target, like Fetch's mocap target; the target stays within
+  ``max_target_lead`` of the hand and inside a box around the microwave and stove, so pushing
+  against the door or the panel cannot wind it up.
+  Damped-least-squares IK on the 7 arm joints (warm-started, limit-aware, with a null-space
+  pull to the start posture) turns the target plus the start orientation (held softly: the
+  hand tilts up to ~13 deg at the knob panel) into joint goals for the model's own position
+  actuators. Gripper ``+1`` opens, ``-1`` closes. The arm links are gravity compensated
+  (``gravcomp``), as the real Franka's controller does, so the servos hold still at rest;
 * start-state diversity: the 7 arm joints start at FrankaKitchen's pose plus uniform noise
   of ``init_joint_noise`` rad, so the expert and the learner see different starts per seed;
 * a RealSense D435 camera over the robot's shoulder that sees the microwave and the stove.
@@ -33,10 +38,11 @@ from lgr2_ros.envs.camera import D435_FOVY_DEG, CameraInfo, RealSenseCamera
 KITCHEN_MODEL = "../assets/kitchen_franka/kitchen_assets/kitchen_env_model.xml"
 CAMERA_NAME = "d435"
 # Over the robot's right shoulder, looking at the microwave handle / bottom-left knob area.
-CAMERA_POS = np.array([-0.05, -0.55, 2.55])
-CAMERA_TARGET = np.array([-0.6, 0.55, 1.95])
+CAMERA_POS = np.array([-0.2, -0.5, 2.9])
+CAMERA_TARGET = np.array([-0.55, 0.55, 1.95])
 
 # FrankaKitchen-v1's start state (gymnasium_robotics KitchenEnv.__init__ sets this qpos).
+# fmt: off
 FRANKA_KITCHEN_INIT_QPOS = np.array([
     1.48388023e-01, -1.76848573e00, 1.84390296e00, -2.47685760e00, 2.60252026e-01, 7.12533105e-01,
     1.59515394e00, 4.79267505e-02, 3.71350919e-02, -2.66279850e-04, -5.18043486e-05, 3.12877220e-05,
@@ -44,13 +50,22 @@ FRANKA_KITCHEN_INIT_QPOS = np.array([
     -2.26906415e-04, -4.65501369e-04, -6.44129196e-03, -1.77048263e-03, 1.08009684e-03, -2.69397440e-01,
     3.50383255e-01, 1.61944683e00, 1.00618764e00, 4.06395120e-03, -6.62095997e-03, -2.68278933e-04,
 ])
+# fmt: on
 
 GOAL_JOINTS = ("microwave", "knob_Joint_2", "bottom_left_burner")
 DEFAULT_GOAL = np.concatenate([OBS_ELEMENT_GOALS["microwave"], OBS_ELEMENT_GOALS["bottom burner"]])
 ARM_DOF = 7
 N_ROBOT = 9
-ARM_BODIES = tuple(f"panda0_link{i}" for i in range(1, 8)) + ("panda0_leftfinger", "panda0_rightfinger")
+ARM_BODIES = (*(f"panda0_link{i}" for i in range(1, 8)), "panda0_leftfinger", "panda0_rightfinger")
 EE_SITE = "end_effector"
+DEFAULT_ACTION_SCALE = 0.03
+IK_ITERATIONS = 3
+IK_DAMPING = 0.03
+IK_MAX_STEP = 0.1
+NULL_GAIN = 0.1
+# Orientation rows weigh less than position rows: where the start orientation cannot be held
+# (near the knob panel) the hand tilts a little instead of missing its position.
+ROT_WEIGHT = 0.3
 # The end-effector target is kept inside this world box (covers microwave, stove and start pose).
 EE_LOW = np.array([-1.10, -0.10, 1.55])
 EE_HIGH = np.array([0.30, 0.75, 2.50])
@@ -77,7 +92,10 @@ class _KitchenRobot(FrankaRobot):
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
         spec = mujoco.MjSpec.from_file(self.fullpath)
         spec.worldbody.add_camera(
-            name=CAMERA_NAME, pos=CAMERA_POS, quat=_look_at_quat(CAMERA_POS, CAMERA_TARGET), fovy=D435_FOVY_DEG
+            name=CAMERA_NAME,
+            pos=CAMERA_POS,
+            quat=_look_at_quat(CAMERA_POS, CAMERA_TARGET),
+            fovy=D435_FOVY_DEG,
         )
         for name in ARM_BODIES:
             spec.body(name).gravcomp = 1.0
@@ -90,9 +108,10 @@ class _KitchenRobot(FrankaRobot):
 class KitchenEnv(GoalEnv, EzPickle):
     """Open the microwave and turn the bottom-burner knob, with a Cartesian 4-d action.
 
-    Observation (62,): end-effector xyz (3), robot qpos (9) and qvel (9) with FrankaKitchen's
-    observation noise, kitchen object qpos (21) and qvel (20). Goals are
-    ``[microwave, knob, burner slide]`` joint values; success when the microwave is within
+    Observation (65,): end-effector xyz (3), end-effector target xyz (3), robot qpos (9) and
+    qvel (9) with FrankaKitchen's observation noise, kitchen object qpos (21) and qvel (20),
+    with FrankaKitchen's object noise. The goals are noise-free joint values
+    ``[microwave, knob, burner slide]``; success when the microwave is within
     ``distance_threshold`` of its goal and the (knob, slide) pair is within it too.
     """
 
@@ -104,15 +123,24 @@ class KitchenEnv(GoalEnv, EzPickle):
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
-        action_scale: float = 0.03,
+        action_scale: float = DEFAULT_ACTION_SCALE,
         init_joint_noise: float = 0.05,
         robot_noise_ratio: float = 0.01,
         object_noise_ratio: float = 0.0005,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         EzPickle.__init__(
-            self, render_mode, width, height, action_scale, init_joint_noise, robot_noise_ratio, object_noise_ratio
+            self,
+            render_mode,
+            width,
+            height,
+            action_scale,
+            init_joint_noise,
+            robot_noise_ratio,
+            object_noise_ratio,
         )
         self.robot_env = _KitchenRobot(
             model_path=KITCHEN_MODEL, robot_noise_ratio=robot_noise_ratio, width=width, height=height
@@ -126,6 +154,13 @@ class KitchenEnv(GoalEnv, EzPickle):
         self.max_target_lead = 2.0 * self.action_scale
         self.init_joint_noise = float(init_joint_noise)
         self.object_noise_ratio = float(object_noise_ratio)
+        # FrankaKitchen-v1's observation noise amplitudes (its table, with its index offsets).
+        robot = self.robot_env
+        self._robot_q_noise = robot.robot_noise_ratio * robot.robot_pos_noise_amp[:N_ROBOT]
+        self._robot_v_noise = robot.robot_noise_ratio * robot.robot_vel_noise_amp[:N_ROBOT]
+        self._object_noise = self.object_noise_ratio * np.concatenate(
+            [robot.robot_pos_noise_amp[N_ROBOT - 1 :], robot.robot_vel_noise_amp[N_ROBOT:]]
+        )
         self.distance_threshold = BONUS_THRESH
         self.dt = self.robot_env.dt
         self.frame_skip = self.robot_env.frame_skip
@@ -137,11 +172,10 @@ class KitchenEnv(GoalEnv, EzPickle):
         self.subgoal_high = np.array([m.jnt_range[m.joint(j).id][1] for j in GOAL_JOINTS])
         self._q_low = m.jnt_range[:ARM_DOF, 0].copy()
         self._q_high = m.jnt_range[:ARM_DOF, 1].copy()
-        # The servos are first order (damping / kp = time constant); this gain makes a joint
-        # travel its commanded increment within one control period instead of lagging behind.
-        tau = m.dof_damping[:ARM_DOF] / m.actuator_gainprm[:ARM_DOF, 0]
-        self._servo_gain = 1.0 / (1.0 - np.exp(-self.dt / tau))
         self._finger_open = m.actuator_ctrlrange[ARM_DOF:N_ROBOT, 1].copy()
+        self._ik_data = mujoco.MjData(m)
+        self._damping = IK_DAMPING**2 * np.eye(6)
+        self._q_goal = FRANKA_KITCHEN_INIT_QPOS[:ARM_DOF].copy()
         self._jacp = np.zeros((3, m.nv))
         self._jacr = np.zeros((3, m.nv))
         self._q_home = FRANKA_KITCHEN_INIT_QPOS[:ARM_DOF].copy()
@@ -182,23 +216,20 @@ class KitchenEnv(GoalEnv, EzPickle):
 
     def _success(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
         diff = np.asarray(achieved_goal, dtype=float) - np.asarray(desired_goal, dtype=float)
-        micro_ok = np.abs(diff[..., 0]) < self.distance_threshold
-        burner_ok = np.linalg.norm(diff[..., 1:3], axis=-1) < self.distance_threshold
+        micro_ok = np.abs(diff[..., 0]) <= self.distance_threshold
+        burner_ok = np.linalg.norm(diff[..., 1:3], axis=-1) <= self.distance_threshold
         return micro_ok & burner_ok
 
     def _get_obs(self) -> dict[str, np.ndarray]:
         d, rng = self.data, self.robot_env.np_random
-        robot = self.robot_env
-        robot_q = d.qpos[:N_ROBOT] + robot.robot_noise_ratio * robot.robot_pos_noise_amp[:N_ROBOT] * rng.uniform(
-            -1.0, 1.0, N_ROBOT
-        )
-        robot_v = d.qvel[:N_ROBOT] + robot.robot_noise_ratio * robot.robot_vel_noise_amp[:N_ROBOT] * rng.uniform(
-            -1.0, 1.0, N_ROBOT
-        )
+        robot_q = d.qpos[:N_ROBOT] + self._robot_q_noise * rng.uniform(-1.0, 1.0, N_ROBOT)
+        robot_v = d.qvel[:N_ROBOT] + self._robot_v_noise * rng.uniform(-1.0, 1.0, N_ROBOT)
         obj = np.concatenate([d.qpos[N_ROBOT:], d.qvel[N_ROBOT:]])
-        obj += self.object_noise_ratio * rng.uniform(-1.0, 1.0, obj.shape)
+        obj += self._object_noise * rng.uniform(-1.0, 1.0, obj.shape)
         return {
-            "observation": np.concatenate([d.site_xpos[self._ee_site], self._ee_target, robot_q, robot_v, obj]),
+            "observation": np.concatenate(
+                [d.site_xpos[self._ee_site], self._ee_target, robot_q, robot_v, obj]
+            ),
             "achieved_goal": d.qpos[self._goal_qadr].copy(),
             "desired_goal": self.goal.copy(),
         }
@@ -213,7 +244,11 @@ class KitchenEnv(GoalEnv, EzPickle):
         self.robot_env.reset(seed=seed)
         rng = self.robot_env.np_random
         goal = (options or {}).get("goal")
-        self.goal = DEFAULT_GOAL.copy() if goal is None else np.asarray(goal, dtype=np.float64).reshape(3)
+        self.goal = DEFAULT_GOAL.copy() if goal is None else np.asarray(goal, dtype=np.float64)
+        if self.goal.shape != (3,) or not np.all(np.isfinite(self.goal)):
+            raise ValueError(
+                f"KitchenEnv goal must be 3 finite numbers [microwave, knob, slide], got {goal!r}"
+            )
         qpos = FRANKA_KITCHEN_INIT_QPOS.copy()
         qpos[:ARM_DOF] = np.clip(
             qpos[:ARM_DOF] + rng.uniform(-self.init_joint_noise, self.init_joint_noise, ARM_DOF),
@@ -223,48 +258,61 @@ class KitchenEnv(GoalEnv, EzPickle):
         self.robot_env.set_state(qpos, np.zeros(self.model.nv))
         self.data.ctrl[:N_ROBOT] = qpos[:N_ROBOT]
         self._ee_target = self.data.site_xpos[self._ee_site].copy()
+        self._q_goal = qpos[:ARM_DOF].copy()
         obs = self._get_obs()
         return obs, self._info(obs)
 
-    def _arm_targets(self, delta: np.ndarray) -> np.ndarray:
-        """Joint targets that move the end-effector by ``delta`` and restore its start orientation."""
-        m, d = self.model, self.data
-        mujoco.mj_jacSite(m, d, self._jacp, self._jacr, self._ee_site)
-        jac = np.vstack([self._jacp[:, :ARM_DOF], self._jacr[:, :ARM_DOF]])
-        rot = d.site_xmat[self._ee_site].reshape(3, 3)
-        rot_err = 0.5 * np.cross(rot.T, self._ee_rot0.T).sum(axis=0)
-        err = np.concatenate([delta, rot_err])
-        q = d.qpos[:ARM_DOF]
-        dq = self._dls(jac, err, q)
-        # A joint pinned at its limit cannot help: drop it from the Jacobian and solve again,
-        # so the other joints take over instead of the whole step being lost to the clip.
-        pinned = ((q + dq <= self._q_low + 1e-3) & (dq < 0)) | ((q + dq >= self._q_high - 1e-3) & (dq > 0))
-        if pinned.any():
-            jac[:, pinned] = 0.0
+    def _solve_ik(self, target: np.ndarray) -> np.ndarray:
+        """Joint goal that puts the end-effector at ``target`` with its start orientation.
+
+        A few damped-least-squares iterations on a scratch copy of the kinematics, warm-started
+        from the previous goal: the goal then moves smoothly along one IK branch and does not
+        inherit the servos' tracking lag, as a one-shot step from the measured joints would.
+        """
+        m, k = self.model, self._ik_data
+        q = self._q_goal.copy()
+        for _ in range(IK_ITERATIONS):
+            k.qpos[:ARM_DOF] = q
+            mujoco.mj_kinematics(m, k)
+            mujoco.mj_comPos(m, k)
+            mujoco.mj_jacSite(m, k, self._jacp, self._jacr, self._ee_site)
+            jac = np.vstack([self._jacp[:, :ARM_DOF], ROT_WEIGHT * self._jacr[:, :ARM_DOF]])
+            rot = k.site_xmat[self._ee_site].reshape(3, 3)
+            rot_err = 0.5 * np.cross(rot.T, self._ee_rot0.T).sum(0)
+            err = np.concatenate([target - k.site_xpos[self._ee_site], ROT_WEIGHT * rot_err])
             dq = self._dls(jac, err, q)
-            dq[pinned] = 0.0
-        return np.clip(q + self._servo_gain * np.clip(dq, -0.2, 0.2), self._q_low, self._q_high)
+            # A joint pinned at its limit cannot help: drop it from the Jacobian and solve again,
+            # so the other joints take over instead of the step being lost to the clip.
+            pinned = ((q + dq <= self._q_low) & (dq < 0)) | ((q + dq >= self._q_high) & (dq > 0))
+            if pinned.any():
+                jac[:, pinned] = 0.0
+                dq = self._dls(jac, err, q)
+                dq[pinned] = 0.0
+            q = np.clip(q + np.clip(dq, -IK_MAX_STEP, IK_MAX_STEP), self._q_low, self._q_high)
+        self._q_goal = q
+        return q
 
     def _dls(self, jac: np.ndarray, err: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Damped least squares step plus a null-space pull towards the start posture."""
-        jjt = jac @ jac.T
-        jjt[np.diag_indices(6)] += 1e-4
-        j_pinv = jac.T @ np.linalg.inv(jjt)
-        null = (np.eye(ARM_DOF) - j_pinv @ jac) @ (0.1 * (self._q_home - q))
-        return j_pinv @ err + null
+        """Damped least squares step plus a null-space pull towards the start posture.
+
+        ``z + J+ (err - J z)`` equals ``J+ err + (I - J+ J) z`` with one 6x6 solve.
+        """
+        z = NULL_GAIN * (self._q_home - q)
+        return z + jac.T @ np.linalg.solve(jac @ jac.T + self._damping, err - jac @ z)
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64).reshape(4)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"KitchenEnv action must be finite, got {a}")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (4,) or not np.all(np.isfinite(a)):
+            raise ValueError(
+                f"KitchenEnv action must be 4 finite numbers [dx, dy, dz, gripper], got {action!r}"
+            )
         a = np.clip(a, -1.0, 1.0)
         ee = self.data.site_xpos[self._ee_site]
         target = np.clip(self._ee_target + self.action_scale * a[:3], EE_LOW, EE_HIGH)
         lead = self.max_target_lead
         self._ee_target = ee + np.clip(target - ee, -lead, lead)
-        delta = self._ee_target - ee
         ctrl = np.empty(N_ROBOT)
-        ctrl[:ARM_DOF] = self._arm_targets(delta)
+        ctrl[:ARM_DOF] = self._solve_ik(self._ee_target)
         ctrl[ARM_DOF:] = 0.5 * (a[3] + 1.0) * self._finger_open
         self.robot_env.do_simulation(ctrl, self.frame_skip)
         obs = self._get_obs()

@@ -5,33 +5,38 @@ plus fixed geometry of the kitchen taken from the MuJoCo model once: the door hi
 handle, and the knob's centre, axis and bar. Every target is recomputed from the current
 door/knob angle, so the script is closed loop and copes with the start-state noise:
 
-1. grasp the microwave handle (approach along +y with the gripper open, close);
+1. grasp the microwave handle near its top (approach along +y half open, then close);
 2. pull it along the door's arc, always a little ahead of the measured door angle;
-3. release, back off, rise in front of the knob panel;
-4. push the knob bar's side with the closed fingers along the knob's circle, again a
-   little ahead of the measured knob angle, until the knob is past its goal angle;
+3. release, slide back off the handle, rise, swing across in front of the robot;
+4. push the side of the knob bar's lower half with the closed fingers along the knob's
+   circle, again a little ahead of the measured knob angle, until the knob reaches its goal
+   angle (commands never go past a stop angle, so the knob does not overshoot the band);
 5. back off and hold still.
 
-If the handle slips out of the gripper while pulling, the script goes back to step 1.
+If the handle slips out of the gripper while pulling, the script goes back to step 1. The
+script finishes in about 165 of the 289 steps at ``action_scale`` 0.03.
 """
 
 from __future__ import annotations
 
+import os
+
 import mujoco
 import numpy as np
+from gymnasium_robotics.envs.franka_kitchen import franka_env
 
-from lgr2_ros.envs.kitchen import DEFAULT_GOAL, KITCHEN_MODEL
+from lgr2_ros.envs.kitchen import DEFAULT_ACTION_SCALE, KITCHEN_MODEL, KitchenEnv
 
 OPEN, CLOSE = 1.0, -1.0
-# Aim at or past the goal angles (goal -0.75 and -0.88, tolerance 0.3); the door stops a little
-# short of -0.75 because the arm reaches the handle only up to about -0.75 at this height.
-MICRO_DONE = DEFAULT_GOAL[0] + 0.05
-KNOB_DONE = DEFAULT_GOAL[1] - 0.05
+# Stop angles relative to the desired goal (default -0.75 door, -0.88 knob; tolerance 0.3). The
+# door is let go 0.05 short (it coasts ~0.03 on): the arm reaches the handle only up to about
+# -0.75 even at the bar's top. Knob commands never go more than KNOB_OVERSHOOT past its goal.
+MICRO_MARGIN = 0.05
+KNOB_OVERSHOOT = 0.05
 PULL_LEAD = 0.15
 PULL_SPEED = 0.5
 HALF_OPEN = 0.5
 PUSH_LEAD = 0.50
-KNOB_STOP = KNOB_DONE - 0.05
 PUSH_SPEED = 0.5
 PREGRASP_BACK = 0.10
 RETREAT_BACK = 0.07
@@ -45,6 +50,7 @@ START_BEHIND = 0.050
 PUSH_DEPTH = 0.080
 PANEL_CLEAR = 0.17
 SLIP_DIST = 0.05
+VIA_XY = (-0.45, 0.35)
 # Grasp the handle bar near its top end (just below the upper stub): the arm reaches further
 # there than at the bar's middle, which it needs for the last part of the door's arc.
 GRASP_HEIGHT = 0.085
@@ -59,16 +65,22 @@ def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
 class KitchenExpert:
     """Closed-loop waypoint script; ``act`` maps an observation dict to a 4-d action."""
 
-    def __init__(self, model: mujoco.MjModel | None = None, action_scale: float = 0.03) -> None:
-        if model is None:
-            import os
-
-            from gymnasium_robotics.envs.franka_kitchen import franka_env
-
+    def __init__(
+        self, source: KitchenEnv | mujoco.MjModel | None = None, action_scale: float | None = None
+    ) -> None:
+        """``source``: the env (its model and ``action_scale`` are used) or just its model;
+        without one the expert reads the same geometry from FrankaKitchen-v1's MJCF.
+        ``action_scale`` overrides the env's (default 0.03, the env's default)."""
+        if isinstance(source, KitchenEnv):
+            model, scale = source.model, source.action_scale
+        elif source is None:
             model = mujoco.MjModel.from_xml_path(
                 os.path.join(os.path.dirname(franka_env.__file__), KITCHEN_MODEL)
             )
-        self.action_scale = action_scale
+            scale = DEFAULT_ACTION_SCALE
+        else:
+            model, scale = source, DEFAULT_ACTION_SCALE
+        self.action_scale = scale if action_scale is None else action_scale
         data = mujoco.MjData(model)
         mujoco.mj_kinematics(model, data)
         door = model.body("microdoorroot").id
@@ -93,13 +105,16 @@ class KitchenExpert:
         return self._hinge + _rotate(self._handle_arm, self._hinge_axis, door_angle)
 
     def push_point(self, knob_angle: float, behind: float = PUSH_BEHIND) -> np.ndarray:
-        """End-effector position touching the side of the knob bar that leads to negative angles."""
-        radial = _rotate(self._bar0, self._knob_axis, knob_angle)
-        motion = -np.cross(self._knob_axis, radial)
-        return self._knob + PUSH_RADIUS * radial - behind * motion + PUSH_DEPTH * self._knob_axis
+        """End-effector position touching the lower half of the knob bar on the side that turns
+        the knob towards negative angles (the lower half is clear of the light switch and the
+        upper knobs, which the hand would hit next to the upper half)."""
+        lower = -_rotate(self._bar0, self._knob_axis, knob_angle)
+        motion = -np.cross(self._knob_axis, lower)
+        return self._knob + PUSH_RADIUS * lower - behind * motion + PUSH_DEPTH * self._knob_axis
 
     def _goto(self, ee: np.ndarray, target: np.ndarray, grip: float, speed: float = 1.0) -> np.ndarray:
-        # Scale the whole step (not each axis) so the motion keeps its direction along an arc.
+        """Action towards ``target``; the whole step is scaled (not clipped per axis) so the
+        motion keeps its direction, which matters when following the door's arc."""
         step = (target - ee) / self.action_scale
         peak = np.abs(step).max()
         if peak > speed:
@@ -114,6 +129,7 @@ class KitchenExpert:
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         ee = np.asarray(obs["observation"][:3], dtype=float)
         door, knob = float(obs["achieved_goal"][0]), float(obs["achieved_goal"][1])
+        door_goal, knob_goal = float(obs["desired_goal"][0]), float(obs["desired_goal"][1])
         back = np.array([0.0, -1.0, 0.0])
         self._timer += 1
         p = self.phase
@@ -132,7 +148,7 @@ class KitchenExpert:
                 self._next("pull", ee)
             return self._goto(ee, self.handle(door), CLOSE)
         if p == "pull":
-            if door <= MICRO_DONE:
+            if door <= door_goal + MICRO_MARGIN:
                 self._next("release", ee)
             elif np.linalg.norm(self.handle(door) - ee) > SLIP_DIST:
                 self._next("pregrasp", ee)
@@ -151,6 +167,12 @@ class KitchenExpert:
         if p == "rise":
             target = np.array([ee[0], ee[1], clear[2]])
             if abs(target[2] - ee[2]) < 0.02:
+                self._next("via", ee)
+            return self._goto(ee, target, CLOSE)
+        if p == "via":
+            # Swing across in front of the robot, not close to its base where the elbow folds.
+            target = np.array([VIA_XY[0], VIA_XY[1], clear[2]])
+            if np.linalg.norm(target - ee) < 0.04:
                 self._next("knob_pre", ee)
             return self._goto(ee, target, CLOSE)
         if p == "knob_pre":
@@ -162,10 +184,11 @@ class KitchenExpert:
                 self._next("push", ee)
             return self._goto(ee, start, CLOSE)
         if p == "push":
-            if knob <= KNOB_DONE:
+            if knob <= knob_goal:
                 self._next("knob_retreat", ee)
-            # Press ahead of the bar, but never command past the stop angle: no overshoot.
-            return self._goto(ee, self.push_point(max(knob - PUSH_LEAD, KNOB_STOP)), CLOSE, PUSH_SPEED)
+            # Press ahead of the bar, but never command far past the goal: no overshoot.
+            stop = knob_goal - KNOB_OVERSHOOT
+            return self._goto(ee, self.push_point(max(knob - PUSH_LEAD, stop)), CLOSE, PUSH_SPEED)
         if p == "knob_retreat":
             target = self._hold + RETREAT_BACK * back
             if np.linalg.norm(target - ee) < 0.02:
