@@ -1,8 +1,9 @@
 """Control steps per second of every task against gymnasium-robotics FetchPickAndPlace-v4.
 
 Random actions, resets included (each episode runs to its time limit), one process on
-one core. The tasks and the reference run in alternating rounds in the same process
-and each figure is the median over rounds, so machine noise hits both sides alike.
+one core. The tasks and the references run in alternating rounds in the same process;
+each figure is the median over rounds and each ratio the median of per-round ratios, so
+machine noise hits both sides alike. The kitchen is also compared with FrankaKitchen-v1.
 """
 
 from __future__ import annotations
@@ -21,13 +22,17 @@ import numpy as np
 import lgr2_ros.envs as lgr2_envs
 
 REFERENCE = "FetchPickAndPlace-v4"
+# The kitchen is also compared with the gymnasium-robotics environment it wraps.
+KITCHEN_REFERENCE = "FrankaKitchen-v1"
 
 
-def _make_reference() -> gym.Env:
+def _make_reference(env_id: str) -> gym.Env:
     import gymnasium_robotics
 
     gym.register_envs(gymnasium_robotics)
-    return gym.make(REFERENCE)
+    if env_id == KITCHEN_REFERENCE:
+        return gym.make(env_id, tasks_to_complete=["microwave", "bottom burner"])
+    return gym.make(env_id)
 
 
 def steps_per_second(env: gym.Env, steps: int, seed: int) -> float:
@@ -45,10 +50,13 @@ def steps_per_second(env: gym.Env, steps: int, seed: int) -> float:
 
 
 def run_bench(tasks: list[str], steps: int, rounds: int, seed: int = 0) -> dict:
+    """Medians over alternating rounds; each ratio is the median of the per-round ratios."""
     makers: dict[str, Callable[[], gym.Env]] = {
         t: (lambda t=t: lgr2_envs.make(t, width=64, height=48)) for t in tasks
     }
-    makers[REFERENCE] = _make_reference
+    refs = [REFERENCE] + ([KITCHEN_REFERENCE] if "kitchen" in tasks else [])
+    for r in refs:
+        makers[r] = lambda r=r: _make_reference(r)
     envs = {name: make() for name, make in makers.items()}
     samples: dict[str, list[float]] = {name: [] for name in envs}
     for env in envs.values():
@@ -58,16 +66,21 @@ def run_bench(tasks: list[str], steps: int, rounds: int, seed: int = 0) -> dict:
             samples[name].append(steps_per_second(env, steps, seed + r))
     for env in envs.values():
         env.close()
-    ref = statistics.median(samples[REFERENCE])
+
+    def ratio(a: str, b: str) -> float:
+        return round(statistics.median(x / y for x, y in zip(samples[a], samples[b], strict=True)), 2)
+
+    out_tasks: dict[str, dict] = {}
+    for t in tasks:
+        out_tasks[t] = {
+            "steps_per_s": round(statistics.median(samples[t]), 1),
+            "ratio_vs_reference": ratio(t, REFERENCE),
+        }
+        if t == "kitchen":
+            out_tasks[t][f"ratio_vs_{KITCHEN_REFERENCE}"] = ratio(t, KITCHEN_REFERENCE)
     return {
-        "tasks": {
-            t: {
-                "steps_per_s": round(statistics.median(samples[t]), 1),
-                "ratio_vs_reference": round(statistics.median(samples[t]) / ref, 2),
-            }
-            for t in tasks
-        },
-        "reference": {REFERENCE: {"steps_per_s": round(ref, 1)}},
+        "tasks": out_tasks,
+        "reference": {r: {"steps_per_s": round(statistics.median(samples[r]), 1)} for r in refs},
         "steps_per_round": steps,
         "rounds": rounds,
         "machine": {"cpu_count": os.cpu_count(), "processor": platform.processor() or platform.machine()},
