@@ -28,6 +28,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         *tree("prompts"),
         *tree("policies"),
+        *tree("launch"),
         *tree(f"{PACKAGE}/envs/assets"),
     ],
     install_requires=["numpy", "gymnasium", "mujoco"],
@@ -41,6 +42,8 @@ setup(
     entry_points={
         "console_scripts": [
             "lgr2 = lgr2_ros.cli:main",
+            *(f"{n} = lgr2_ros.nodes.{n}:main"
+              for n in ("sim_bridge", "perception", "language", "planner", "controller", "evaluate")),
         ],
     },
 )

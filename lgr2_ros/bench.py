@@ -13,6 +13,7 @@ BENCHES: dict[str, str] = {
     "env": "lgr2_ros.envs.bench",
     "sac": "lgr2_ros.rl.bench",
     "translate": "lgr2_ros.language.bench",
+    "ros": "lgr2_ros.nodes.bench",
 }
 
 

@@ -19,6 +19,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("lgr2_ros.rl.cli_train", "train a policy (SAC+HER, L2R, LGR2 and baselines)"),
     "evaluate": ("lgr2_ros.rl.cli_evaluate", "evaluate an exported policy; prints a JSON line"),
     "plot": ("lgr2_ros.rl.cli_plot", "success-rate curves of training runs to PNG"),
+    "bringup": ("lgr2_ros.bringup", "start the ROS graph as processes; --evaluate N runs episodes"),
+    "bag-report": ("lgr2_ros.bagio.report", "summary + top-view PNG recomputed from an evaluation bag"),
 }
 
 

@@ -40,10 +40,28 @@ def install_prefix(tmp_path_factory) -> Path:
     return prefix
 
 
-def test_executables_land_in_lib_package(install_prefix: Path) -> None:
-    exe = install_prefix / "lib" / "lgr2_ros" / "lgr2"
+NODE_EXECUTABLES = ("sim_bridge", "perception", "language", "planner", "controller", "evaluate")
+
+
+@pytest.mark.parametrize("name", ["lgr2", *NODE_EXECUTABLES])
+def test_executables_land_in_lib_package(install_prefix: Path, name: str) -> None:
+    exe = install_prefix / "lib" / "lgr2_ros" / name
     assert exe.is_file()
     assert exe.stat().st_mode & 0o111
+    assert f"'console_scripts', '{name}'" in exe.read_text()
+    if name != "lgr2":
+        site = next(install_prefix.glob("lib/python3*/site-packages"))
+        entry_points = next(site.glob("lgr2_ros*.egg-info/entry_points.txt")).read_text()
+        assert f"{name} = lgr2_ros.nodes.{name}:main" in entry_points
+
+
+def test_launch_file_is_installed_and_valid_python(install_prefix: Path) -> None:
+    import ast
+
+    launch = install_prefix / "share" / "lgr2_ros" / "launch" / "lgr2.launch.py"
+    assert launch.is_file()
+    tree = ast.parse(launch.read_text())
+    assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description" for n in tree.body)
 
 
 def test_share_has_marker_manifest_prompts_and_assets(install_prefix: Path) -> None:

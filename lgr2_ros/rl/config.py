@@ -6,7 +6,9 @@ noise_eps 0.05, obs clip 200, norm eps 0.01 / clip 5, HER future k=4). On two CP
 a 512/1024 update takes ~100 ms, so ``cpu`` keeps the algorithm and shrinks the cost:
 3x256 ReLU nets, batch 256, one update per environment step (UTD 1), polyak 0.95 (the
 paper's 0.8 moves targets 4x faster, which only pays with 10 large batches per cycle),
-bf16 matmuls on AMX, and a learned temperature starting at the paper's 0.05.
+bf16 matmuls on AMX, a learned temperature starting at the paper's 0.05, and one torch
+thread: with two, every small op synchronises both cores, and when the other core is
+busy (another process, the simulator) one update was measured at ~950 ms instead of ~20.
 """
 
 from __future__ import annotations
@@ -61,7 +63,7 @@ class Config:
     bc_weight: float = 1.0
     q_filter: bool = True
     # speed
-    threads: int = 2
+    threads: int = 1  # see the module docstring: 2 intra-op threads collapse when the other core is busy
     bf16: bool = True
     update_mode: str = "fused"  # "fused": one backward + one optimizer step; "sequential": textbook SAC order
     optimizer_impl: str = "fused"  # torch Adam implementation: "fused", "foreach" or "single"
@@ -76,10 +78,25 @@ class Config:
 PRESETS: dict[str, dict] = {
     "cpu": {},
     "paper": {
-        "hidden": 512, "layers": 3, "activation": "tanh", "batch_size": 1024, "actor_lr": 1e-3,
-        "critic_lr": 1e-3, "buffer_size": 10_000_000, "polyak": 0.8, "alpha": 0.05, "learn_alpha": False,
-        "random_eps": 0.2, "noise_eps": 0.05, "clip_obs": 200.0, "norm_eps": 0.01, "norm_clip": 5.0,
-        "relabel_k": 4, "episodes_per_cycle": 1, "updates_per_cycle": 10, "bf16": False,
+        "hidden": 512,
+        "layers": 3,
+        "activation": "tanh",
+        "batch_size": 1024,
+        "actor_lr": 1e-3,
+        "critic_lr": 1e-3,
+        "buffer_size": 10_000_000,
+        "polyak": 0.8,
+        "alpha": 0.05,
+        "learn_alpha": False,
+        "random_eps": 0.2,
+        "noise_eps": 0.05,
+        "clip_obs": 200.0,
+        "norm_eps": 0.01,
+        "norm_clip": 5.0,
+        "relabel_k": 4,
+        "episodes_per_cycle": 1,
+        "updates_per_cycle": 10,
+        "bf16": False,
     },
 }
 

@@ -18,7 +18,9 @@ from lgr2_ros.rl.rollout import Episode, rollout
 DEMO_SEED_OFFSET = 1_000_003
 
 
-def collect_demonstrations(env: gym.Env, episodes: int, seed: int, successful_only: bool = True) -> list[Episode]:
+def collect_demonstrations(
+    env: gym.Env, episodes: int, seed: int, successful_only: bool = True
+) -> list[Episode]:
     """Run the task's scripted expert; keep successful episodes (up to 10x tries)."""
     from lgr2_ros.envs.experts import make_expert
 
@@ -32,14 +34,23 @@ def collect_demonstrations(env: gym.Env, episodes: int, seed: int, successful_on
         if ep.success or not successful_only:
             demos.append(ep)
     if len(demos) < episodes:
-        raise RuntimeError(f"the expert succeeded in only {len(demos)} of {10 * episodes} demonstration tries")
+        raise RuntimeError(
+            f"the expert succeeded in only {len(demos)} of {10 * episodes} demonstration tries"
+        )
     return demos
 
 
 def demo_buffer(demos: list[Episode], horizon: int, reward_fn: RewardFn, relabel_k: int) -> EpisodeReplay:
     first = demos[0]
-    buf = EpisodeReplay(horizon * len(demos), horizon, first.obs.shape[1], first.ag.shape[1],
-                        first.action.shape[1], reward_fn, relabel_k)
+    buf = EpisodeReplay(
+        horizon * len(demos),
+        horizon,
+        first.obs.shape[1],
+        first.ag.shape[1],
+        first.action.shape[1],
+        reward_fn,
+        relabel_k,
+    )
     for ep in demos:
         buf.add_episode(ep.obs, ep.ag, ep.goal, ep.action)
     return buf
@@ -47,5 +58,7 @@ def demo_buffer(demos: list[Episode], horizon: int, reward_fn: RewardFn, relabel
 
 def demo_arrays(demos: list[Episode]) -> tuple[np.ndarray, np.ndarray]:
     """All demo observations and goals (desired and achieved), for the normalisers."""
-    return (np.concatenate([d.obs for d in demos]),
-            np.concatenate([np.concatenate([d.goal, d.ag]) for d in demos]))
+    return (
+        np.concatenate([d.obs for d in demos]),
+        np.concatenate([np.concatenate([d.goal, d.ag]) for d in demos]),
+    )

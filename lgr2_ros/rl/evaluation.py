@@ -26,14 +26,21 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, options: dict[str, Any]
         steps += 1
         if terminated or truncated:
             break
-    return {"success": float(info.get("is_success", 0.0)), "return": total, "steps": steps,
-            "final_distance": float(np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"]))}
+    return {
+        "success": float(info.get("is_success", 0.0)),
+        "return": total,
+        "steps": steps,
+        "final_distance": float(np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"])),
+    }
 
 
 def evaluate(env: gym.Env, policy: Policy, episodes: int, seed: int = 0) -> dict:
     """Success rate (success at the episode's last step), mean return and final goal distance."""
     runs = [run_episode(env, policy, seed + i) for i in range(episodes)]
-    return {"success_rate": float(np.mean([r["success"] for r in runs])),
-            "return_mean": float(np.mean([r["return"] for r in runs])),
-            "final_distance": float(np.mean([r["final_distance"] for r in runs])),
-            "episodes": episodes, "seed": seed}
+    return {
+        "success_rate": float(np.mean([r["success"] for r in runs])),
+        "return_mean": float(np.mean([r["return"] for r in runs])),
+        "final_distance": float(np.mean([r["final_distance"] for r in runs])),
+        "episodes": episodes,
+        "seed": seed,
+    }

@@ -29,7 +29,7 @@ def language_reward(env: gym.Env, reward_params: str | dict | None) -> tuple[Rew
     from lgr2_ros.language import RewardParams
 
     data = reward_params if isinstance(reward_params, dict) else json.loads(Path(reward_params).read_text())
-    params = RewardParams.from_dict(data).validated()
+    params = RewardParams.from_dict(data)  # from_dict re-validates: a hand-edited file is not trusted
     r_phi = params.compile()
 
     def reward(achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -46,5 +46,8 @@ class L2R(SACHER):
         super().__init__(env, task, cfg, seed, reward_fn=reward_fn)
 
     def metadata(self, info: dict) -> dict:
-        return {**super().metadata(info), "reward_params": self.reward_params,
-                "reward": "r_phi" if self.reward_params else "task sparse reward (no reward params given)"}
+        return {
+            **super().metadata(info),
+            "reward_params": self.reward_params,
+            "reward": "r_phi" if self.reward_params else "task sparse reward (no reward params given)",
+        }

@@ -8,16 +8,17 @@ plain MLP with a tanh-squashed Gaussian head.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import torch
 from torch import nn
-from torch.nn import functional as F
+from torch.nn import functional as nnf
 
 LOG_STD_MIN = -5.0
 LOG_STD_MAX = 2.0
 
-ACTIVATIONS = {"relu": F.relu, "tanh": torch.tanh, "elu": F.elu}
+ACTIVATIONS = {"relu": nnf.relu, "tanh": torch.tanh, "elu": nnf.elu}
 
 
 def _activation(name: str):
@@ -55,7 +56,7 @@ class EnsembleCritic(nn.Module):
         super().__init__()
         self.n = n
         dims = [in_dim] + [hidden] * layers + [1]
-        self.layers = nn.ModuleList(EnsembleLinear(n, a, b) for a, b in zip(dims[:-1], dims[1:], strict=True))
+        self.layers = nn.ModuleList(EnsembleLinear(n, a, b) for a, b in itertools.pairwise(dims))
         self.act = _activation(activation)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, detach: bool = False) -> torch.Tensor:
@@ -71,7 +72,7 @@ class TanhGaussianActor(nn.Module):
     def __init__(self, in_dim: int, act_dim: int, hidden: int, layers: int, activation: str = "relu") -> None:
         super().__init__()
         dims = [in_dim] + [hidden] * layers
-        self.trunk = nn.ModuleList(nn.Linear(a, b) for a, b in zip(dims[:-1], dims[1:], strict=True))
+        self.trunk = nn.ModuleList(nn.Linear(a, b) for a, b in itertools.pairwise(dims))
         self.head = nn.Linear(hidden, 2 * act_dim)
         self.act = _activation(activation)
 
@@ -92,7 +93,7 @@ class TanhGaussianActor(nn.Module):
         # log N(pre; mean, std) minus the tanh Jacobian, in the numerically stable form
         # log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)).
         log_prob = (-0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
-        log_prob = log_prob - (2.0 * (math.log(2.0) - pre - F.softplus(-2.0 * pre))).sum(-1)
+        log_prob = log_prob - (2.0 * (math.log(2.0) - pre - nnf.softplus(-2.0 * pre))).sum(-1)
         return action, log_prob, torch.tanh(mean)
 
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:

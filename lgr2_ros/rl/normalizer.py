@@ -48,8 +48,13 @@ class Normalizer:
         return ((x - self._mean_t) / self._std_t).clamp_(-self.clip, self.clip)
 
     def state_dict(self) -> dict:
-        return {"sum": self.sum.copy(), "sumsq": self.sumsq.copy(), "count": self.count,
-                "eps": self.eps, "clip": self.clip}
+        return {
+            "sum": self.sum.copy(),
+            "sumsq": self.sumsq.copy(),
+            "count": self.count,
+            "eps": self.eps,
+            "clip": self.clip,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.sum = np.asarray(state["sum"], np.float64).copy()

@@ -40,6 +40,7 @@ def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     os.close(fd)
     try:
         write(Path(tmp))
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; shipped policies must be readable by every user
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -100,12 +101,16 @@ def check_task(meta: dict, env=None, task: str | None = None) -> None:
     if env is None:
         return
     spaces = env.observation_space
-    got = {"obs_dim": spaces["observation"].shape[0], "goal_dim": spaces["desired_goal"].shape[0],
-           "act_dim": env.action_space.shape[0]}
+    got = {
+        "obs_dim": spaces["observation"].shape[0],
+        "goal_dim": spaces["desired_goal"].shape[0],
+        "act_dim": env.action_space.shape[0],
+    }
     for key, value in got.items():
         if key in meta and int(meta[key]) != int(value):
-            raise PolicyLoadError(f"policy {key} is {meta[key]} but the environment's is {value} "
-                                  f"(task {meta['task']!r})")
+            raise PolicyLoadError(
+                f"policy {key} is {meta[key]} but the environment's is {value} (task {meta['task']!r})"
+            )
 
 
 class FlatPolicy:
@@ -114,8 +119,13 @@ class FlatPolicy:
     def __init__(self, meta: dict, actor_state: dict[str, torch.Tensor]) -> None:
         self.meta = meta
         net, norm = meta["network"], meta["normalizer"]
-        self.actor = TanhGaussianActor(meta["obs_dim"] + meta["goal_dim"], meta["act_dim"], net["hidden"],
-                                       net["layers"], net["activation"])
+        self.actor = TanhGaussianActor(
+            meta["obs_dim"] + meta["goal_dim"],
+            meta["act_dim"],
+            net["hidden"],
+            net["layers"],
+            net["activation"],
+        )
         try:
             self.actor.load_state_dict(actor_state)
         except RuntimeError as exc:
@@ -156,5 +166,7 @@ def load_policy(folder: str | Path, env=None, task: str | None = None):
     check_task(meta, env, task)
     loader = POLICY_KINDS.get(meta["kind"])
     if loader is None:
-        raise PolicyLoadError(f"{folder}: unknown policy kind {meta['kind']!r} (known: {sorted(POLICY_KINDS)})")
+        raise PolicyLoadError(
+            f"{folder}: unknown policy kind {meta['kind']!r} (known: {sorted(POLICY_KINDS)})"
+        )
     return loader(folder, meta)

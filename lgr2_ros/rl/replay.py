@@ -42,9 +42,17 @@ class Batch:
 
 
 class EpisodeReplay:
-    def __init__(self, capacity_transitions: int, horizon: int, obs_dim: int, goal_dim: int, act_dim: int,
-                 reward_fn: RewardFn, relabel_k: int = 4) -> None:
-        """``relabel_k`` future goals per real one: a fraction k/(k+1) of samples is relabeled (0.8 for k=4)."""
+    def __init__(
+        self,
+        capacity_transitions: int,
+        horizon: int,
+        obs_dim: int,
+        goal_dim: int,
+        act_dim: int,
+        reward_fn: RewardFn,
+        relabel_k: int = 4,
+    ) -> None:
+        """``relabel_k`` future goals per real one: k/(k+1) of the samples are relabeled (0.8 for k=4)."""
         self.capacity = max(1, capacity_transitions // horizon)
         self.horizon = horizon
         self.reward_fn = reward_fn
@@ -67,8 +75,10 @@ class EpisodeReplay:
         """Store one episode: obs/ag of length L+1, goal/action of length L (L <= horizon)."""
         length = action.shape[0]
         if not 0 < length <= self.horizon or obs.shape[0] != length + 1 or ag.shape[0] != length + 1:
-            raise ValueError(f"episode shapes do not fit horizon {self.horizon}: obs {obs.shape}, "
-                             f"ag {ag.shape}, action {action.shape}")
+            raise ValueError(
+                f"episode shapes do not fit horizon {self.horizon}: obs {obs.shape}, "
+                f"ag {ag.shape}, action {action.shape}"
+            )
         i = self.next
         self.obs[i, : length + 1] = obs
         self.ag[i, : length + 1] = ag
@@ -92,14 +102,29 @@ class EpisodeReplay:
         goal[her] = self.ag[ep[her], future[her]]
         next_ag = self.ag[ep, t + 1]
         reward = np.asarray(self.reward_fn(next_ag, goal), np.float32)
-        return Batch(obs=self.obs[ep, t], goal=goal, action=self.action[ep, t], reward=reward,
-                     next_obs=self.obs[ep, t + 1], episode=ep, t=t, goal_t=np.where(her, future, -1))
+        return Batch(
+            obs=self.obs[ep, t],
+            goal=goal,
+            action=self.action[ep, t],
+            reward=reward,
+            next_obs=self.obs[ep, t + 1],
+            episode=ep,
+            t=t,
+            goal_t=np.where(her, future, -1),
+        )
 
     def state_dict(self) -> dict:
         n = self.size
-        return {"obs": self.obs[:n].copy(), "ag": self.ag[:n].copy(), "goal": self.goal[:n].copy(),
-                "action": self.action[:n].copy(), "length": self.length[:n].copy(), "size": self.size,
-                "next": self.next, "episodes_added": self.episodes_added}
+        return {
+            "obs": self.obs[:n].copy(),
+            "ag": self.ag[:n].copy(),
+            "goal": self.goal[:n].copy(),
+            "action": self.action[:n].copy(),
+            "length": self.length[:n].copy(),
+            "size": self.size,
+            "next": self.next,
+            "episodes_added": self.episodes_added,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         n = int(state["size"])

@@ -38,5 +38,11 @@ def rollout(env: gym.Env, act: Callable[[dict[str, np.ndarray]], np.ndarray], se
         total += float(reward)
         if terminated or truncated:
             break
-    return Episode(np.asarray(o, np.float32), np.asarray(ag, np.float32), np.asarray(g, np.float32),
-                   np.asarray(a, np.float32), total, float(info.get("is_success", 0.0)))
+    return Episode(
+        np.asarray(o, np.float32),
+        np.asarray(ag, np.float32),
+        np.asarray(g, np.float32),
+        np.asarray(a, np.float32),
+        total,
+        float(info.get("is_success", 0.0)),
+    )

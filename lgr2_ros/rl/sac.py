@@ -13,10 +13,10 @@ critic), kept for comparison. Metrics stay torch tensors: nothing in the update 
 from __future__ import annotations
 
 import contextlib
+import itertools
 
 import numpy as np
 import torch
-from torch.nn import functional as F
 
 from lgr2_ros.rl.config import Config
 from lgr2_ros.rl.networks import EnsembleCritic, TanhGaussianActor
@@ -37,8 +37,15 @@ def _adam(params, lrs: list[float], impl: str) -> torch.optim.Adam:
 class SACAgent:
     """SAC on inputs [normalised obs, normalised goal]; actions in the env's box."""
 
-    def __init__(self, obs_dim: int, goal_dim: int, act_dim: int, cfg: Config,
-                 action_low: np.ndarray | None = None, action_high: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        goal_dim: int,
+        act_dim: int,
+        cfg: Config,
+        action_low: np.ndarray | None = None,
+        action_high: np.ndarray | None = None,
+    ) -> None:
         self.cfg = cfg
         self.obs_dim, self.goal_dim, self.act_dim = obs_dim, goal_dim, act_dim
         low = np.full(act_dim, -1.0) if action_low is None else np.asarray(action_low, np.float64)
@@ -61,8 +68,10 @@ class SACAgent:
             groups += [(alpha_p, cfg.alpha_lr)] if alpha_p else []
             self.optimizers = [_adam([g for g, _ in groups], [lr for _, lr in groups], cfg.optimizer_impl)]
         elif cfg.update_mode == "sequential":
-            self.optimizers = [_adam([critic_p], [cfg.critic_lr], cfg.optimizer_impl),
-                               _adam([actor_p], [cfg.actor_lr], cfg.optimizer_impl)]
+            self.optimizers = [
+                _adam([critic_p], [cfg.critic_lr], cfg.optimizer_impl),
+                _adam([actor_p], [cfg.actor_lr], cfg.optimizer_impl),
+            ]
             self.optimizers += [_adam([alpha_p], [cfg.alpha_lr], cfg.optimizer_impl)] if alpha_p else []
         else:
             raise ValueError(f"unknown update_mode {cfg.update_mode!r}")
@@ -90,7 +99,9 @@ class SACAgent:
     @torch.inference_mode()
     def act(self, obs: np.ndarray, goal: np.ndarray, deterministic: bool = False) -> np.ndarray:
         """Batched actions (N, act_dim) for obs (N, obs_dim) and goals (N, goal_dim), in env units."""
-        x = self._inputs(torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(goal, dtype=torch.float32))
+        x = self._inputs(
+            torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(goal, dtype=torch.float32)
+        )
         a = self.actor.deterministic(x) if deterministic else self.actor(x)[0]
         return a.double().numpy() * self.action_scale + self.action_bias
 
@@ -102,7 +113,9 @@ class SACAgent:
             return torch.from_numpy(np.concatenate([getattr(p, name) for p in parts]))
 
         # actions are stored in env units; the networks work in [-1, 1]
-        act = (cat("action").double() - torch.from_numpy(self.action_bias)) / torch.from_numpy(self.action_scale)
+        act = (cat("action").double() - torch.from_numpy(self.action_bias)) / torch.from_numpy(
+            self.action_scale
+        )
         return cat("obs"), cat("goal"), act.float(), cat("reward"), cat("next_obs")
 
     def _target_q(self, nx: torch.Tensor, reward: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
@@ -148,8 +161,17 @@ class SACAgent:
             total = critic_loss + actor_loss
             if self.cfg.learn_alpha:
                 total = total + self._alpha_loss(logp)
-        metrics = torch.stack([critic_loss.detach(), actor_loss.detach(), alpha, q.detach().mean(),
-                               -logp.detach().mean(), bc_loss.detach(), bc_fraction])
+        metrics = torch.stack(
+            [
+                critic_loss.detach(),
+                actor_loss.detach(),
+                alpha,
+                q.detach().mean(),
+                -logp.detach().mean(),
+                bc_loss.detach(),
+                bc_fraction,
+            ]
+        )
         return total, metrics
 
     def update(self, batch: Batch, demo: Batch | None = None) -> torch.Tensor:
@@ -186,8 +208,17 @@ class SACAgent:
             self.optimizers[2].zero_grad(set_to_none=True)
             self._alpha_loss(logp).backward()
             self.optimizers[2].step()
-        return torch.stack([critic_loss.detach(), actor_loss.detach(), alpha, q.detach().mean(),
-                            -logp.detach().mean(), bc_loss.detach(), bc_fraction])
+        return torch.stack(
+            [
+                critic_loss.detach(),
+                actor_loss.detach(),
+                alpha,
+                q.detach().mean(),
+                -logp.detach().mean(),
+                bc_loss.detach(),
+                bc_fraction,
+            ]
+        )
 
     @torch.no_grad()
     def soft_update(self) -> None:
@@ -196,10 +227,16 @@ class SACAgent:
 
     # ---- state ------------------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-                "critic_target": self.critic_target.state_dict(), "log_alpha": self.log_alpha.detach().clone(),
-                "optimizers": [o.state_dict() for o in self.optimizers], "obs_norm": self.obs_norm.state_dict(),
-                "goal_norm": self.goal_norm.state_dict(), "updates": self.updates}
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "log_alpha": self.log_alpha.detach().clone(),
+            "optimizers": [o.state_dict() for o in self.optimizers],
+            "obs_norm": self.obs_norm.state_dict(),
+            "goal_norm": self.goal_norm.state_dict(),
+            "updates": self.updates,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.actor.load_state_dict(state["actor"])
@@ -226,7 +263,7 @@ def update_flops(obs_dim: int, goal_dim: int, act_dim: int, hidden: int, layers:
 
     def macs(d_in: int, d_out: int) -> tuple[int, int]:
         dims = [d_in] + [hidden] * layers + [d_out]
-        total = sum(a * b for a, b in zip(dims[:-1], dims[1:], strict=True))
+        total = sum(a * b for a, b in itertools.pairwise(dims))
         return total, total - dims[0] * dims[1]  # all layers, layers after the first
 
     actor, actor_tail = macs(in_dim, 2 * act_dim)

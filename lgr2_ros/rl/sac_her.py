@@ -41,19 +41,31 @@ class AgentPolicy:
 class SACHER(Algorithm):
     name: ClassVar[str] = "sac"
 
-    def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int, reward_fn: RewardFn | None = None) -> None:
+    def __init__(
+        self, env: gym.Env, task: str, cfg: Config, seed: int, reward_fn: RewardFn | None = None
+    ) -> None:
         super().__init__(env, task, cfg, seed)
         spaces = env.observation_space
         self.obs_dim = spaces["observation"].shape[0]
         self.goal_dim = spaces["desired_goal"].shape[0]
-        self.act_low, self.act_high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
+        self.act_low, self.act_high = (
+            env.action_space.low.astype(np.float64),
+            env.action_space.high.astype(np.float64),
+        )
         self.act_dim = self.act_low.shape[0]
         self.horizon = horizon(env)
         self.reward_fn = reward_fn or env_reward_fn(env)
         self.rng = np.random.default_rng(seed)
         self.agent = SACAgent(self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high)
-        self.replay = EpisodeReplay(cfg.buffer_size, self.horizon, self.obs_dim, self.goal_dim, self.act_dim,
-                                    self.reward_fn, cfg.relabel_k)
+        self.replay = EpisodeReplay(
+            cfg.buffer_size,
+            self.horizon,
+            self.obs_dim,
+            self.goal_dim,
+            self.act_dim,
+            self.reward_fn,
+            cfg.relabel_k,
+        )
         self.demos = None
         if cfg.demo_episodes > 0:
             episodes = collect_demonstrations(env, cfg.demo_episodes, seed)
@@ -70,7 +82,9 @@ class SACHER(Algorithm):
             return self.rng.uniform(self.act_low, self.act_high)
         a = self.agent.act(obs["observation"][None], obs["desired_goal"][None])[0]
         if self.cfg.noise_eps > 0:
-            a = a + self.cfg.noise_eps * (self.act_high - self.act_low) / 2 * self.rng.standard_normal(self.act_dim)
+            a = a + self.cfg.noise_eps * (self.act_high - self.act_low) / 2 * self.rng.standard_normal(
+                self.act_dim
+            )
         return np.clip(a, self.act_low, self.act_high)
 
     def _uniform(self, obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -99,8 +113,11 @@ class SACHER(Algorithm):
 
     # ---- state ------------------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {"agent": self.agent.state_dict(), "replay": self.replay.state_dict(),
-                "rng": self.rng.bit_generator.state}
+        return {
+            "agent": self.agent.state_dict(),
+            "replay": self.replay.state_dict(),
+            "rng": self.rng.bit_generator.state,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.agent.load_state_dict(state["agent"])
@@ -111,18 +128,34 @@ class SACHER(Algorithm):
         a, cfg = self.agent, self.cfg
         unwrapped = self.env.unwrapped
         return {
-            "task": self.task, "algorithm": self.name, "kind": self.kind,
-            "obs_dim": self.obs_dim, "goal_dim": self.goal_dim, "act_dim": self.act_dim,
+            "task": self.task,
+            "algorithm": self.name,
+            "kind": self.kind,
+            "obs_dim": self.obs_dim,
+            "goal_dim": self.goal_dim,
+            "act_dim": self.act_dim,
             "obs_layout": getattr(unwrapped, "obs_layout", {"observation": [0, self.obs_dim]}),
             "goal_layout": getattr(unwrapped, "goal_layout", "achieved_goal"),
             "distance_threshold": float(getattr(unwrapped, "distance_threshold", float("nan"))),
             "network": {"hidden": cfg.hidden, "layers": cfg.layers, "activation": cfg.activation},
-            "normalizer": {"obs_mean": a.obs_norm.mean.tolist(), "obs_std": a.obs_norm.std.tolist(),
-                           "goal_mean": a.goal_norm.mean.tolist(), "goal_std": a.goal_norm.std.tolist(),
-                           "clip": cfg.norm_clip, "clip_obs": cfg.clip_obs},
-            "action_scale": a.action_scale.tolist(), "action_bias": a.action_bias.tolist(),
-            "k": 1, "horizon": self.horizon, "preset": cfg.preset, "seed": self.seed, **info,
+            "normalizer": {
+                "obs_mean": a.obs_norm.mean.tolist(),
+                "obs_std": a.obs_norm.std.tolist(),
+                "goal_mean": a.goal_norm.mean.tolist(),
+                "goal_std": a.goal_norm.std.tolist(),
+                "clip": cfg.norm_clip,
+                "clip_obs": cfg.clip_obs,
+            },
+            "action_scale": a.action_scale.tolist(),
+            "action_bias": a.action_bias.tolist(),
+            "k": 1,
+            "horizon": self.horizon,
+            "preset": cfg.preset,
+            "seed": self.seed,
+            **info,
         }
 
     def export(self, folder: Path, info: dict) -> Path:
-        return policy_io.write_policy_folder(folder, self.metadata(info), {"actor": self.agent.actor.state_dict()})
+        return policy_io.write_policy_folder(
+            folder, self.metadata(info), {"actor": self.agent.actor.state_dict()}
+        )

@@ -88,8 +88,16 @@ class MetricsLog:
 
 
 class Trainer:
-    def __init__(self, task: str, algo: str, seed: int, cfg: Config, out_dir: str | Path,
-                 progress: bool = True, tensorboard: bool = True) -> None:
+    def __init__(
+        self,
+        task: str,
+        algo: str,
+        seed: int,
+        cfg: Config,
+        out_dir: str | Path,
+        progress: bool = True,
+        tensorboard: bool = True,
+    ) -> None:
         self.task, self.algo_name, self.seed, self.cfg = task, algo, seed, cfg
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
@@ -99,8 +107,14 @@ class Trainer:
         self.env = make_env(task)
         self.eval_env = make_env(task)
         self.algo: Algorithm = algorithm_class(algo)(self.env, task, cfg, seed)
-        self.counters = {"steps": 0, "episodes": 0, "cycles": 0, "update_credit": 0.0,
-                         "next_eval": cfg.eval_every_steps, "next_checkpoint": cfg.checkpoint_every_steps}
+        self.counters = {
+            "steps": 0,
+            "episodes": 0,
+            "cycles": 0,
+            "update_credit": 0.0,
+            "next_eval": cfg.eval_every_steps,
+            "next_checkpoint": cfg.checkpoint_every_steps,
+        }
         self.window: dict[str, list[float]] = {}
         self.last_eval: dict = {}
         self.log = MetricsLog(self.out / METRICS_CSV)
@@ -112,21 +126,34 @@ class Trainer:
 
     # ---- checkpoints ------------------------------------------------------------------------------
     def checkpoint(self) -> None:
-        atomic_torch_save({"task": self.task, "algo": self.algo_name, "seed": self.seed,
-                           "config": self.cfg.to_dict(), "counters": dict(self.counters),
-                           "window": self.window, "last_eval": self.last_eval,
-                           "torch_rng": torch.get_rng_state(), "state": self.algo.state_dict()},
-                          self.out / CHECKPOINT)
+        atomic_torch_save(
+            {
+                "task": self.task,
+                "algo": self.algo_name,
+                "seed": self.seed,
+                "config": self.cfg.to_dict(),
+                "counters": dict(self.counters),
+                "window": self.window,
+                "last_eval": self.last_eval,
+                "torch_rng": torch.get_rng_state(),
+                "state": self.algo.state_dict(),
+            },
+            self.out / CHECKPOINT,
+        )
 
     def load_checkpoint(self) -> None:
         ckpt = torch.load(self.out / CHECKPOINT, map_location="cpu", weights_only=False)
         for key, mine in (("task", self.task), ("algo", self.algo_name), ("seed", self.seed)):
             if ckpt[key] != mine:
-                raise ValueError(f"{self.out / CHECKPOINT} is a run with {key}={ckpt[key]!r}, not {mine!r}; "
-                                 "use another --out")
+                raise ValueError(
+                    f"{self.out / CHECKPOINT} is a run with {key}={ckpt[key]!r}, not {mine!r}; "
+                    "use another --out"
+                )
         changed = {k for k, v in self.cfg.to_dict().items() if ckpt["config"].get(k) != v} - RESUMABLE_CHANGES
         if changed:
-            raise ValueError(f"{self.out / CHECKPOINT} was trained with different settings for {sorted(changed)}")
+            raise ValueError(
+                f"{self.out / CHECKPOINT} was trained with different settings for {sorted(changed)}"
+            )
         self.algo.load_state_dict(ckpt["state"])
         self.counters = ckpt["counters"]
         self.window, self.last_eval = ckpt["window"], ckpt["last_eval"]
@@ -148,8 +175,13 @@ class Trainer:
             c["steps"] += int(stats["steps"])
             c["episodes"] += 1
             steps += int(stats["steps"])
-            self._record({"train/success_rate": stats["success"], "train/return_mean": stats["return"],
-                          **{f"train/{k}": v for k, v in stats.items() if k not in ("steps", "success", "return")}})
+            self._record(
+                {
+                    "train/success_rate": stats["success"],
+                    "train/return_mean": stats["return"],
+                    **{f"train/{k}": v for k, v in stats.items() if k not in ("steps", "success", "return")},
+                }
+            )
         if c["steps"] >= cfg.warmup_steps:
             if cfg.updates_per_cycle > 0:
                 n = cfg.updates_per_cycle
@@ -175,8 +207,14 @@ class Trainer:
             from torch.utils.tensorboard import SummaryWriter
 
             writer = SummaryWriter(str(self.out / "tb"), purge_step=c["steps"])
-        bar = tqdm(total=cfg.total_steps, initial=c["steps"], unit="step", disable=not self.progress,
-                   dynamic_ncols=True, desc=f"{self.algo_name}/{self.task}/s{self.seed}")
+        bar = tqdm(
+            total=cfg.total_steps,
+            initial=c["steps"],
+            unit="step",
+            disable=not self.progress,
+            dynamic_ncols=True,
+            desc=f"{self.algo_name}/{self.task}/s{self.seed}",
+        )
         t_last, s_last = time.perf_counter(), c["steps"]
         try:
             while c["steps"] < cfg.total_steps:
@@ -190,22 +228,30 @@ class Trainer:
                     bar.set_postfix(success=f"{row['eval/success_rate']:.2f}", sps=f"{rate:.0f}")
                 if c["steps"] >= c["next_checkpoint"]:
                     self.checkpoint()
-                    c["next_checkpoint"] = (c["steps"] // cfg.checkpoint_every_steps + 1) * cfg.checkpoint_every_steps
+                    c["next_checkpoint"] = (
+                        c["steps"] // cfg.checkpoint_every_steps + 1
+                    ) * cfg.checkpoint_every_steps
         finally:
             bar.close()
             if writer is not None:
                 writer.close()
         self.checkpoint()
-        self.algo.export(self.out / "policy", {"training_steps": c["steps"],
-                                               "eval_success": self.last_eval.get("success_rate")})
+        self.algo.export(
+            self.out / "policy",
+            {"training_steps": c["steps"], "eval_success": self.last_eval.get("success_rate")},
+        )
         return self.last_eval
 
     def _log_row(self, rate: float, writer) -> dict:
         c = self.counters
         result = self.evaluate()
-        row = {"step": c["steps"], "episodes": c["episodes"], "updates": getattr(self.algo, "updates", ""),
-               "steps_per_s": round(rate, 2),
-               **{f"eval/{k}": v for k, v in result.items() if k not in ("episodes", "seed")}}
+        row = {
+            "step": c["steps"],
+            "episodes": c["episodes"],
+            "updates": getattr(self.algo, "updates", ""),
+            "steps_per_s": round(rate, 2),
+            **{f"eval/{k}": v for k, v in result.items() if k not in ("episodes", "seed")},
+        }
         row |= {k: float(np.mean(v)) for k, v in self.window.items() if v}
         self.window = {}
         row = {k: (round(v, 6) if isinstance(v, float) and math.isfinite(v) else v) for k, v in row.items()}

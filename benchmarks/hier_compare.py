@@ -1,0 +1,158 @@
+"""The paper's comparison (Figures 2 and 3): methods x tasks x seeds under one budget, one CSV per run.
+
+Every run goes through the core trainer (the same loop as ``lgr2 train``, resumable from its
+checkpoint) into ``<runs>/<task>/<algo>/seed<N>/`` with its ``metrics.csv``; pick_place
+gives every method the same single scripted demonstration (DAC always uses one; BC at the
+lower level for the hierarchies, at the only level for l2r). Then one ``lgr2 plot`` PNG per
+task and ``<results>/summary.csv`` (final and best success per run, mean subgoal distance
+and reward drift where the method has them). Budget: ``--steps`` environment steps per
+run; ``easy_maze`` is the learning test's maze (30 ticks, 64-wide nets) through
+``hier_bench.train_loop``. The cpu preset runs ~20-40 steps/s per core for the two-level methods, so the full
+6 x 2 x 3 grid at 100k steps is ~2 days of one core: run slices with --algos/--tasks/--seeds
+and ``--jobs`` processes.
+
+    .venv/bin/python benchmarks/hier_compare.py --steps 100000 --jobs 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import subprocess
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
+TASKS = ("maze", "pick_place")
+DEMO_TASKS = ("pick_place", "bin", "kitchen")
+EASY = {"hidden": 64, "batch_size": 128, "warmup_steps": 300}
+
+
+def train(task: str, algo: str, seed: int, steps: int, preset: str, runs: Path) -> dict:
+    import torch
+
+    from lgr2_ros.rl.config import make_config
+    from lgr2_ros.rl.hier_bench import register
+    from lgr2_ros.rl.trainer import Trainer
+
+    register()
+    torch.set_num_threads(1)
+    cfg = make_config(
+        preset,
+        {
+            "total_steps": steps,
+            "demo_episodes": 1 if task in DEMO_TASKS else 0,
+            "eval_every_steps": max(steps // 20, 1000),
+            "eval_episodes": 20,
+            "checkpoint_every_steps": max(steps // 10, 2000),
+        },
+    )
+    out = runs / task / algo / f"seed{seed}"
+    Trainer(task, algo, seed, cfg, out, progress=False, tensorboard=False).train()
+    return summarise(out / "metrics.csv", task, algo, seed)
+
+
+def train_easy(algo: str, seed: int, steps: int, runs: Path) -> dict:
+    """The easy maze (``hier_bench.EasyMaze``) with the learning test's settings, for every method."""
+    import torch
+
+    from lgr2_ros.rl.algorithm import algorithm_class
+    from lgr2_ros.rl.config import make_config
+    from lgr2_ros.rl.hier_bench import easy_maze, register, train_loop
+
+    register()
+    torch.set_num_threads(1)
+    torch.manual_seed(seed)
+    hierarchical = algo not in ("dac", "l2r")
+    extra = {"k": 5, "high_updates_ratio": 0.5} if hierarchical else {}
+    cfg = make_config("cpu", {**EASY, "total_steps": steps, "extra": extra})
+    env, eval_env = easy_maze(), easy_maze()
+    out = runs / "easy_maze" / algo / f"seed{seed}" / "metrics.csv"
+    train_loop(algorithm_class(algo)(env, "maze", cfg, seed), env, eval_env, seed, steps, 600, csv_path=out)
+    return summarise(out, "easy_maze", algo, seed)
+
+
+def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    success = [float(r["eval/success_rate"]) for r in rows]
+
+    def mean(key: str) -> float | str:
+        vals = [float(r[key]) for r in rows if r.get(key, "") != ""]
+        return round(sum(vals) / len(vals), 4) if vals else ""
+
+    return {
+        "task": task,
+        "algo": algo,
+        "seed": seed,
+        "steps": rows[-1]["step"],
+        "final_success": success[-1],
+        "best_success": max(success),
+        "subgoal_distance": mean("train/subgoal_distance"),
+        "hi_reward_drift": mean("train/hi_reward_drift"),
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--algos", nargs="+", default=list(METHODS), choices=METHODS)
+    p.add_argument("--tasks", nargs="+", default=list(TASKS), help="maze, pick_place, ... or easy_maze")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--steps", type=int, default=100_000)
+    p.add_argument("--preset", default="cpu")
+    p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--runs", default="runs/compare")
+    p.add_argument("--results", default="results/hier_compare")
+    args = p.parse_args()
+    runs, results = Path(args.runs), Path(args.results)
+    results.mkdir(parents=True, exist_ok=True)
+    grid = [(t, a, s) for t in args.tasks for a in args.algos for s in args.seeds]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        futures = [
+            pool.submit(train_easy, a, s, args.steps, runs)
+            if t == "easy_maze"
+            else pool.submit(train, t, a, s, args.steps, args.preset, runs)
+            for t, a, s in grid
+        ]
+        summary = [f.result() for f in futures]
+    with (results / "summary.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, list(summary[0]))
+        writer.writeheader()
+        writer.writerows(summary)
+    for task in args.tasks:
+        dirs = [str(runs / task / a / f"seed{s}") for a in args.algos for s in args.seeds]
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "lgr2_ros.cli",
+                "plot",
+                *dirs,
+                "--out",
+                str(results / f"{task}_success.png"),
+                "--title",
+                f"{task}: success vs steps",
+            ],
+            check=True,
+        )
+        if {"lgr2", "lgr2_no_her"} <= set(args.algos):
+            dirs = [str(runs / task / a / f"seed{s}") for a in ("lgr2", "lgr2_no_her") for s in args.seeds]
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "lgr2_ros.cli",
+                    "plot",
+                    *dirs,
+                    "--out",
+                    str(results / f"{task}_no_her.png"),
+                    "--title",
+                    f"{task}: HER ablation",
+                ],
+                check=True,
+            )
+
+
+if __name__ == "__main__":
+    main()

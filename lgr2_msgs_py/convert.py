@@ -1,0 +1,211 @@
+"""Dataclass <-> standard message conversions of the topic contract (std/geometry/sensor/diagnostic).
+
+Every ``from_*`` checks what a foreign publisher could get wrong (labels, sizes, encodings,
+non-finite numbers) and raises ValueError with the reason, so a node reports bad input
+instead of acting on it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, PoseStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Header, String
+
+from lgr2_msgs_py import data
+from lgr2_msgs_py.names import COMMAND_LABELS, DEPTH_ENCODING, FINGER_LABELS, STATUS_EVENT_KEY
+
+
+def stamp(ns: int) -> Time:
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def stamp_ns(t: Time) -> int:
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def header(ns: int, frame_id: str) -> Header:
+    return Header(stamp=stamp(ns), frame_id=frame_id)
+
+
+def _finite(values: np.ndarray, what: str) -> np.ndarray:
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"{what} contains NaN or inf: {values.tolist()}")
+    return values
+
+
+# -- poses and points --------------------------------------------------------------------
+def pose_to_msg(p: data.Pose) -> PoseStamped:
+    m = PoseStamped(header=header(p.stamp_ns, p.frame_id))
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in p.position)
+    o = m.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in p.orientation)
+    return m
+
+
+def pose_from_msg(m: PoseStamped, check: bool = True) -> data.Pose:
+    pos = np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
+    q = m.pose.orientation
+    quat = np.array([q.x, q.y, q.z, q.w])
+    if check:
+        _finite(pos, "pose position")
+        _finite(quat, "pose orientation")
+    return data.Pose(stamp_ns(m.header.stamp), pos, quat, m.header.frame_id)
+
+
+def point_to_msg(p: data.Point) -> PointStamped:
+    m = PointStamped(header=header(p.stamp_ns, p.frame_id))
+    m.point.x, m.point.y, m.point.z = (float(v) for v in p.point)
+    return m
+
+
+def point_from_msg(m: PointStamped) -> data.Point:
+    pt = _finite(np.array([m.point.x, m.point.y, m.point.z]), "point")
+    return data.Point(stamp_ns(m.header.stamp), pt, m.header.frame_id)
+
+
+# -- command and gripper state (labelled JointState) -------------------------------------
+def command_to_msg(c: data.Command) -> JointState:
+    return JointState(
+        header=header(c.stamp_ns, c.frame_id),
+        name=list(COMMAND_LABELS),
+        position=[float(v) for v in c.action],
+    )
+
+
+def command_from_msg(m: JointState) -> data.Command:
+    """The command; NaN entries are kept (the receiver's guard decides), wrong labels are not."""
+    if tuple(m.name) != COMMAND_LABELS or len(m.position) != len(COMMAND_LABELS):
+        raise ValueError(
+            f"command must name {list(COMMAND_LABELS)} with 4 positions, got names "
+            f"{list(m.name)} and {len(m.position)} positions"
+        )
+    return data.Command(stamp_ns(m.header.stamp), np.array(m.position, dtype=float), m.header.frame_id)
+
+
+def gripper_state_to_msg(g: data.GripperState) -> JointState:
+    return JointState(
+        header=header(g.stamp_ns, ""), name=list(FINGER_LABELS), position=[float(v) for v in g.fingers]
+    )
+
+
+def gripper_state_from_msg(m: JointState) -> data.GripperState:
+    if tuple(m.name) != FINGER_LABELS or len(m.position) != 2:
+        raise ValueError(f"gripper state must name {list(FINGER_LABELS)}, got {list(m.name)}")
+    return data.GripperState(stamp_ns(m.header.stamp), _finite(np.array(m.position, dtype=float), "fingers"))
+
+
+# -- status ------------------------------------------------------------------------------
+def status_to_msg(s: data.Status) -> DiagnosticArray:
+    values = [KeyValue(key=STATUS_EVENT_KEY, value=s.event)]
+    values += [KeyValue(key=str(k), value=str(v)) for k, v in s.values.items()]
+    st = DiagnosticStatus(
+        level=bytes([s.level]), name=s.node, message=s.message, hardware_id="lgr2", values=values
+    )
+    return DiagnosticArray(header=header(s.stamp_ns, ""), status=[st])
+
+
+def status_from_msg(m: DiagnosticArray) -> list[data.Status]:
+    out = []
+    for st in m.status:
+        kv = {v.key: v.value for v in st.values}
+        event = kv.pop(STATUS_EVENT_KEY, "")
+        level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+        out.append(data.Status(st.name, event, st.message, level, kv, stamp_ns(m.header.stamp)))
+    return out
+
+
+# -- strings -----------------------------------------------------------------------------
+def string_msg(text: str) -> String:
+    return String(data=text)
+
+
+def clock_msg(ns: int) -> Clock:
+    return Clock(clock=stamp(ns))
+
+
+# -- camera ------------------------------------------------------------------------------
+def color_to_msg(img: data.Image) -> Image:
+    px = np.ascontiguousarray(img.pixels, dtype=np.uint8)
+    if px.ndim != 3 or px.shape[2] != 3:
+        raise ValueError(f"colour image must be (H, W, 3) uint8, got {px.shape}")
+    h, w = px.shape[:2]
+    return Image(
+        header=header(img.stamp_ns, img.frame_id),
+        height=h,
+        width=w,
+        encoding="rgb8",
+        is_bigendian=0,
+        step=3 * w,
+        data=px.tobytes(),
+    )
+
+
+def depth_to_msg(img: data.Image) -> Image:
+    px = np.ascontiguousarray(img.pixels, dtype=np.uint16)
+    if px.ndim != 2:
+        raise ValueError(f"depth image must be (H, W) uint16 millimetres, got {px.shape}")
+    h, w = px.shape
+    return Image(
+        header=header(img.stamp_ns, img.frame_id),
+        height=h,
+        width=w,
+        encoding=DEPTH_ENCODING,
+        is_bigendian=0,
+        step=2 * w,
+        data=px.tobytes(),
+    )
+
+
+def image_from_msg(m: Image) -> data.Image:
+    """rgb8/bgr8 -> (H, W, 3) rgb uint8; 16UC1 -> (H, W) uint16 mm; 32FC1 (metres) -> uint16 mm."""
+    h, w = m.height, m.width
+    buf = np.frombuffer(bytes(m.data), dtype=np.uint8)
+    if m.encoding in ("rgb8", "bgr8"):
+        rows = buf.reshape(h, m.step)[:, : 3 * w].reshape(h, w, 3)
+        px = rows[..., ::-1] if m.encoding == "bgr8" else rows
+    elif m.encoding in ("16UC1", "mono16"):
+        px = buf.reshape(h, m.step).view("<u2" if not m.is_bigendian else ">u2")[:, :w].astype(np.uint16)
+    elif m.encoding == "32FC1":
+        metres = buf.reshape(h, m.step).view("<f4" if not m.is_bigendian else ">f4")[:, :w]
+        px = np.where(np.isfinite(metres), np.round(metres * 1000.0), 0).clip(0, 65535).astype(np.uint16)
+    else:
+        raise ValueError(f"unsupported image encoding {m.encoding!r} (rgb8, bgr8, 16UC1, 32FC1)")
+    return data.Image(stamp_ns(m.header.stamp), np.ascontiguousarray(px), m.header.frame_id)
+
+
+def intrinsics_to_msg(i: data.Intrinsics) -> CameraInfo:
+    k = [i.fx, 0.0, i.cx, 0.0, i.fy, i.cy, 0.0, 0.0, 1.0]
+    p = [i.fx, 0.0, i.cx, 0.0, 0.0, i.fy, i.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return CameraInfo(
+        header=header(i.stamp_ns, i.frame_id),
+        width=i.width,
+        height=i.height,
+        distortion_model="plumb_bob",
+        d=[0.0] * 5,
+        k=k,
+        r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p=p,
+    )
+
+
+def intrinsics_from_msg(m: CameraInfo) -> data.Intrinsics:
+    k = list(m.k)
+    if len(k) != 9 or not all(math.isfinite(v) for v in k) or k[0] <= 0 or k[4] <= 0:
+        raise ValueError(f"camera_info has no valid K matrix: {k}")
+    return data.Intrinsics(
+        stamp_ns(m.header.stamp), int(m.width), int(m.height), k[0], k[4], k[2], k[5], m.header.frame_id
+    )
+
+
+def message_class(type_name: str) -> type:
+    """The rclpy message class of a ROS 2 type name such as ``sensor_msgs/msg/Image``."""
+    import importlib
+
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)

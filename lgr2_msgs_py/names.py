@@ -1,0 +1,127 @@
+"""Topic and service names, message types, labelled layouts and QoS of the lgr2 graph.
+
+This module is the contract a real arm driver and a RealSense driver meet; it imports no
+ROS code so that the bag writer can record the same QoS profiles the nodes offer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+# -- topics ------------------------------------------------------------------------------
+INSTRUCTION = "/lgr2/instruction"
+REWARD_PARAMS = "/lgr2/reward_params"
+GOAL = "/lgr2/goal"
+STATUS = "/lgr2/status"
+SUBGOAL = "/lgr2/subgoal"
+GRIPPER_CMD = "/lgr2/gripper_cmd"
+EE_POSE = "/lgr2/ee_pose"
+GRIPPER_STATE = "/lgr2/gripper_state"
+OBJECT_POSE = "/lgr2/object_pose"
+BIN_POSE = "/lgr2/bin_pose"
+PERCEIVED_OBJECT_POSE = "/lgr2/perceived/object_pose"
+PERCEIVED_BIN_POSE = "/lgr2/perceived/bin_pose"
+MAZE_LAYOUT = "/lgr2/maze_layout"
+EPISODE = "/lgr2/episode"
+CAMERA_POSE = "/lgr2/camera_pose"
+COLOR_IMAGE = "/camera/camera/color/image_raw"
+DEPTH_IMAGE = "/camera/camera/aligned_depth_to_color/image_raw"
+CAMERA_INFO = "/camera/camera/color/camera_info"
+CLOCK = "/clock"
+
+# -- services ----------------------------------------------------------------------------
+RESET = "/lgr2/sim/reset"  # std_srvs/Trigger: reset with the bridge's `seed` parameter
+PAUSE = "/lgr2/sim/pause"  # std_srvs/SetBool: true pauses physics and state ticks
+
+# -- frames and labelled layouts ---------------------------------------------------------
+WORLD_FRAME = "world"
+OPTICAL_FRAME = "camera_color_optical_frame"
+# /lgr2/gripper_cmd is a sensor_msgs/JointState whose names label the four entries of the
+# paper's action: Cartesian offset of the gripper target in units of 0.05 m, and the gripper.
+COMMAND_LABELS = ("dx", "dy", "dz", "grip")
+FINGER_LABELS = ("finger_left", "finger_right")
+DEPTH_ENCODING = "16UC1"  # millimetres, as realsense2_camera publishes aligned depth
+DEPTH_SCALE = 0.001
+STATUS_EVENT_KEY = "event"
+# Zero-motion commands of the controller's watchdog carry this header.frame_id: an arm obeys
+# them at once, the lockstep bridge never takes one as the answer to a tick, and latency
+# statistics leave them out (they answer no state).
+WATCHDOG_FRAME = "watchdog"
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """A QoS profile in words both rclpy and the rosbag2 metadata understand."""
+
+    reliability: str  # "reliable" | "best_effort"
+    durability: str  # "volatile" | "transient_local"
+    depth: int
+
+
+RELIABLE = QosSpec("reliable", "volatile", 10)
+LATCHED = QosSpec("reliable", "transient_local", 1)
+# Sensor streams stay reliable: lockstep must not lose a tick on a loaded machine; the
+# RealSense driver's own best-effort images are matched by perception's best-effort reader.
+SENSOR = QosSpec("reliable", "volatile", 5)
+IMAGES = QosSpec("best_effort", "volatile", 2)
+STATUS_QOS = QosSpec("reliable", "volatile", 50)
+CLOCK_QOS = QosSpec("reliable", "volatile", 1)  # matches rclpy's best-effort /clock reader too
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    name: str
+    type: str  # ROS 2 type name, package/msg/Type
+    qos: QosSpec
+    purpose: str
+
+
+TOPICS: tuple[TopicSpec, ...] = (
+    TopicSpec(INSTRUCTION, "std_msgs/msg/String", RELIABLE, "user -> language: an instruction in words"),
+    TopicSpec(
+        REWARD_PARAMS,
+        "std_msgs/msg/String",
+        LATCHED,
+        "language -> planner, evaluate: RewardParams JSON (field version)",
+    ),
+    TopicSpec(GOAL, "geometry_msgs/msg/PointStamped", LATCHED, "language -> planner: final goal g*"),
+    TopicSpec(
+        STATUS,
+        "diagnostic_msgs/msg/DiagnosticArray",
+        STATUS_QOS,
+        "all -> user: events (accepted, rejected, success, watchdog, ...)",
+    ),
+    TopicSpec(
+        SUBGOAL,
+        "geometry_msgs/msg/PointStamped",
+        RELIABLE,
+        "planner -> controller: subgoal in force at the tick of its stamp",
+    ),
+    TopicSpec(
+        GRIPPER_CMD,
+        "sensor_msgs/msg/JointState",
+        RELIABLE,
+        "controller -> arm: names dx,dy,dz,grip; stamp = the state tick it answers",
+    ),
+    TopicSpec(EE_POSE, "geometry_msgs/msg/PoseStamped", SENSOR, "arm -> planner, controller: gripper pose"),
+    TopicSpec(GRIPPER_STATE, "sensor_msgs/msg/JointState", SENSOR, "arm -> controller: finger openings (m)"),
+    TopicSpec(
+        OBJECT_POSE, "geometry_msgs/msg/PoseStamped", SENSOR, "sim (ground truth) -> planner, evaluate"
+    ),
+    TopicSpec(BIN_POSE, "geometry_msgs/msg/PoseStamped", SENSOR, "sim (ground truth) -> planner, evaluate"),
+    TopicSpec(PERCEIVED_OBJECT_POSE, "geometry_msgs/msg/PoseStamped", SENSOR, "perception -> planner"),
+    TopicSpec(PERCEIVED_BIN_POSE, "geometry_msgs/msg/PoseStamped", SENSOR, "perception -> planner"),
+    TopicSpec(MAZE_LAYOUT, "std_msgs/msg/String", LATCHED, "sim -> language, planner: MazeLayout JSON"),
+    TopicSpec(EPISODE, "std_msgs/msg/String", LATCHED, "sim -> all: episode JSON after each reset"),
+    TopicSpec(
+        CAMERA_POSE,
+        "geometry_msgs/msg/PoseStamped",
+        LATCHED,
+        "sim or calibration -> perception: optical frame in the world",
+    ),
+    TopicSpec(COLOR_IMAGE, "sensor_msgs/msg/Image", IMAGES, "RealSense or sim -> perception: rgb8"),
+    TopicSpec(DEPTH_IMAGE, "sensor_msgs/msg/Image", IMAGES, "RealSense or sim -> perception: 16UC1 mm"),
+    TopicSpec(CAMERA_INFO, "sensor_msgs/msg/CameraInfo", IMAGES, "RealSense or sim -> perception"),
+    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", CLOCK_QOS, "sim -> all (use_sim_time)"),
+)
+TOPIC_BY_NAME: dict[str, TopicSpec] = {t.name: t for t in TOPICS}

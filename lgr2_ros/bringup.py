@@ -1,0 +1,198 @@
+"""``lgr2 bringup --task TASK``: the graph as processes, without ros2 launch.
+
+Starts sim_bridge, language, planner and controller (and perception with --perception)
+with ``--ros-args -p`` parameters, each in its own process group; Ctrl-C (or SIGTERM)
+sends SIGINT to every child, waits, and kills what is still alive after ``--grace`` s.
+With ``--evaluate N --bag DIR`` it also runs the evaluate node, prints its one-line JSON
+summary (with ``success_rate``), draws DIR/report.png (``lgr2 bag-report``) and shuts the
+graph down when the episodes are done.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+NODES = ("sim_bridge", "perception", "language", "planner", "controller", "evaluate")
+
+
+@dataclass
+class Graph:
+    """Child processes started from a list of (node, parameters); stopped in reverse order."""
+
+    log_dir: Path | None = None
+    procs: dict[str, subprocess.Popen] = field(default_factory=dict)
+
+    def start(self, node: str, params: dict[str, object], stdout: int | None = None) -> subprocess.Popen:
+        if node not in NODES:
+            raise ValueError(f"unknown node {node!r}")
+        cmd = [sys.executable, "-m", f"lgr2_ros.nodes.{node}", "--ros-args"]
+        for k, v in params.items():
+            if v != "":  # rcl cannot parse an empty override; the node's default is empty already
+                cmd += ["-p", f"{k}:={_ros_value(v)}"]
+        err = None
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            err = (self.log_dir / f"{node}.log").open("w")
+        p = subprocess.Popen(
+            cmd,
+            stdout=stdout if stdout is not None else err,
+            stderr=err,
+            start_new_session=True,
+            preexec_fn=_interrupt_with_parent,
+        )
+        self.procs[node] = p
+        return p
+
+    def failed(self) -> list[str]:
+        return [f"{n} exited with {p.returncode}" for n, p in self.procs.items() if p.poll() not in (None, 0)]
+
+    def stop(self, grace: float = 5.0) -> dict[str, int]:
+        """SIGINT to all, wait up to ``grace`` s, SIGKILL the rest; exit codes by node."""
+        for p in reversed(list(self.procs.values())):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + grace
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        return {n: p.returncode for n, p in self.procs.items()}
+
+
+def _interrupt_with_parent() -> None:
+    """In the child: SIGINT when the supervisor dies, however it dies (Linux prctl), so no node leaks."""
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGINT)
+
+
+def _ros_value(v: object) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def graph_params(args: argparse.Namespace) -> dict[str, dict[str, object]]:
+    """Parameters of each node for a bringup (shared by the launch file's documentation)."""
+    lockstep = args.mode == "lockstep"
+    sim_time = {"use_sim_time": True}
+    nodes: dict[str, dict[str, object]] = {
+        "sim_bridge": {
+            "task": args.task,
+            "seed": args.seed,
+            "mode": args.mode,
+            "camera_rate_hz": float(args.camera_rate),
+            "width": args.width,
+            "height": args.height,
+            "start_paused": args.evaluate > 0,
+        },
+        "language": {"task": args.task, "backend": args.backend},
+        "planner": {"task": args.task, "policy": args.policy, "poses": args.poses, **sim_time},
+        "controller": {
+            "task": args.task,
+            "policy": args.policy,
+            "poses": args.poses,
+            "watchdog_timeout": 0.0 if lockstep else args.watchdog_timeout,
+            **sim_time,
+        },
+    }
+    if args.perception:
+        nodes["perception"] = {"task": args.task, **sim_time}
+    return nodes
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", required=True, choices=["maze", "pick_place", "bin"])
+    parser.add_argument("--mode", default="realtime", choices=["realtime", "lockstep"])
+    parser.add_argument("--policy", default="expert", help="'expert' or an exported policy folder")
+    parser.add_argument("--backend", default="rules", help="language backend (rules, openai, llama_cpp)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--poses", default="ground_truth", choices=["ground_truth", "perceived"])
+    parser.add_argument("--perception", action="store_true", help="start the perception node (needs cameras)")
+    parser.add_argument("--camera-rate", type=float, default=0.0, help="camera Hz (0: no images)")
+    parser.add_argument("--width", type=int, default=640)
+    parser.add_argument("--height", type=int, default=480)
+    parser.add_argument("--watchdog-timeout", type=float, default=0.1)
+    parser.add_argument("--evaluate", type=int, default=0, metavar="N", help="run N episodes, then shut down")
+    parser.add_argument("--bag", default="", help="with --evaluate: the bag directory to record")
+    parser.add_argument("--log-dir", default=None, help="one log file per node (default: stderr)")
+    parser.add_argument("--grace", type=float, default=5.0, help="seconds between SIGINT and SIGKILL")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.perception and args.camera_rate <= 0:
+        args.camera_rate = 5.0
+    if args.bag and Path(args.bag).exists():
+        print(f"lgr2 bringup: {args.bag} exists; the bag writer never overwrites", file=sys.stderr)
+        return 2
+    graph = Graph(Path(args.log_dir) if args.log_dir else None)
+    stopping = {"flag": False}
+
+    def on_signal(*_: object) -> None:
+        stopping["flag"] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    code = 0
+    try:
+        for node, params in graph_params(args).items():
+            graph.start(node, params)
+        if args.evaluate > 0:
+            ev = graph.start(
+                "evaluate",
+                {
+                    "task": args.task,
+                    "episodes": args.evaluate,
+                    "seed": args.seed,
+                    "bag": args.bag,
+                    "use_sim_time": True,
+                },
+                stdout=subprocess.PIPE,
+            )
+            while ev.poll() is None and not stopping["flag"] and not graph.failed():
+                time.sleep(0.1)
+            if ev.poll() is None:
+                ev.send_signal(signal.SIGINT)
+            out, _ = ev.communicate(timeout=30)
+            lines = [ln for ln in out.decode().splitlines() if ln.startswith("{")]
+            if lines:
+                print(lines[-1], flush=True)
+                code = 0 if json.loads(lines[-1]).get("episodes", 0) > 0 else 1
+                if args.bag and Path(args.bag, "metadata.yaml").is_file():
+                    from lgr2_ros.bagio.report import plot, read_bag
+
+                    png = plot(read_bag(args.bag), Path(args.bag) / "report.png")
+                    print(f"lgr2 bringup: top view of the episodes in {png}", file=sys.stderr)
+            else:
+                code = 1
+        else:
+            print(
+                f"lgr2 bringup: {', '.join(graph.procs)} running (pid {os.getpid()}); Ctrl-C stops",
+                file=sys.stderr,
+                flush=True,
+            )
+            while not stopping["flag"] and not graph.failed():
+                time.sleep(0.2)
+        failed = graph.failed()
+        if failed:
+            print(f"lgr2 bringup: {'; '.join(failed)}", file=sys.stderr)
+            code = code or 1
+    finally:
+        codes = graph.stop(args.grace)
+    unclean = {n: c for n, c in codes.items() if c not in (0, None)}
+    if unclean:
+        print(f"lgr2 bringup: unclean exits {unclean}", file=sys.stderr)
+    return code

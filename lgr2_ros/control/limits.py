@@ -1,0 +1,101 @@
+"""Limits applied to every command after the policy, whatever the policy outputs.
+
+The 4-d action moves the gripper target by ``action * action_scale`` metres per control
+tick, so an xyz action is a Cartesian velocity ``a * action_scale / dt``. The limiter
+bounds the speed (norm, direction kept) and the change of velocity between ticks
+(acceleration), and replaces non-finite output by a stop. A stop (watchdog, NaN) is not
+acceleration limited: stopping at once is the safe reaction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lgr2_ros.envs import workspace as ws
+
+
+@dataclass(frozen=True)
+class LimitConfig:
+    max_speed: float = 1.0  # m/s; the full action (1.0) is 1.25 m/s per axis
+    max_accel: float = 25.0  # m/s^2; 1.0 m/s of velocity change per 0.04 s tick
+    dt: float = ws.CONTROL_DT
+    action_scale: float = ws.ACTION_SCALE
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "max_accel", "dt", "action_scale"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+
+
+class CommandLimiter:
+    """Stateful clamp: remembers the last commanded velocity and gripper value."""
+
+    def __init__(self, config: LimitConfig | None = None) -> None:
+        self.config = config or LimitConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        self.velocity = np.zeros(3)
+        self.grip = -1.0
+
+    def velocity_of(self, action: np.ndarray) -> np.ndarray:
+        c = self.config
+        return np.asarray(action, dtype=float)[:3] * c.action_scale / c.dt
+
+    def stop(self) -> np.ndarray:
+        """Zero motion, gripper held where it was (opening it could drop a held block)."""
+        self.velocity = np.zeros(3)
+        return np.array([0.0, 0.0, 0.0, self.grip])
+
+    def limit(self, action: np.ndarray) -> tuple[np.ndarray, list[str]]:
+        """The command to send and what was limited ("nan", "shape", "speed", "accel", "range")."""
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != (4,):
+            return self.stop(), ["shape"]
+        if not np.all(np.isfinite(a)):
+            return self.stop(), ["nan"]
+        c = self.config
+        reasons: list[str] = []
+        if np.any(np.abs(a) > 1.0):
+            reasons.append("range")
+            a = np.clip(a, -1.0, 1.0)
+        v = a[:3] * c.action_scale / c.dt
+        speed = float(np.linalg.norm(v))
+        if speed > c.max_speed:
+            v *= c.max_speed / speed
+            reasons.append("speed")
+        dv = v - self.velocity
+        max_dv = c.max_accel * c.dt
+        if float(np.linalg.norm(dv)) > max_dv * (1 + 1e-9):
+            v = self.velocity + dv * (max_dv / float(np.linalg.norm(dv)))
+            reasons.append("accel")
+        self.velocity = v
+        self.grip = float(a[3])
+        return np.array([*(v * c.dt / c.action_scale), self.grip]), reasons
+
+
+class Watchdog:
+    """Ages of named inputs on a monotonic clock; an input older than its timeout is stale.
+
+    Receipt times, not message stamps, are compared: with use_sim_time a dead simulator
+    also stops /clock, and a stamp-based age would then never grow.
+    """
+
+    def __init__(self, timeouts: dict[str, float]) -> None:
+        self.timeouts = dict(timeouts)
+        self._seen: dict[str, float] = {}
+
+    def feed(self, name: str, now: float) -> None:
+        self._seen[name] = now
+
+    def forget(self, name: str) -> None:
+        self._seen.pop(name, None)
+
+    def stale(self, now: float) -> list[str]:
+        """Names never seen or older than their timeout (a timeout <= 0 disables that input)."""
+        return [
+            n for n, t in self.timeouts.items() if t > 0 and (n not in self._seen or now - self._seen[n] > t)
+        ]

@@ -1,0 +1,192 @@
+"""State ticks and the observation a policy sees, rebuilt from the state topics.
+
+A *tick* is one state update at the control rate. The arm's topics of one tick carry the
+same stamp; ``TickAssembler`` emits a ``Snapshot`` once every required topic has arrived
+with that stamp, so a consumer never mixes the gripper of tick t with the block of t-1
+(topics arrive in any order). ``ObservationBuilder`` rebuilds the task's observation
+exactly as the environment lays it out; velocities come from finite differences of the
+poses (what a real arm and a camera give), or a fixed value (the paper's hardware trick).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from lgr2_ros.envs import workspace as ws
+from lgr2_ros.envs.maze_layout import MazeLayout
+
+FETCH_TASKS = ("maze", "pick_place", "bin", "reach")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    stamp_ns: int
+    ee: np.ndarray  # (3,)
+    fingers: np.ndarray | None = None  # (2,)
+    object_pos: np.ndarray | None = None  # (3,)
+    object_quat: np.ndarray | None = None  # (4,) xyzw
+    bin_pos: np.ndarray | None = None  # (3,)
+
+
+def required_inputs(task: str) -> tuple[str, ...]:
+    """The per-tick inputs a task's observation needs."""
+    check_task(task)
+    if task == "maze":
+        return ("ee",)
+    if task == "bin":
+        return ("ee", "fingers", "object", "bin")
+    return ("ee", "fingers", "object")
+
+
+def check_task(task: str) -> None:
+    if task not in FETCH_TASKS:
+        raise ValueError(
+            f"task {task!r} does not run on the ROS graph yet; tasks are {', '.join(FETCH_TASKS)}"
+        )
+
+
+class TickAssembler:
+    """Collects per-topic values by stamp; emits one Snapshot per stamp when all are in.
+
+    ``synced`` inputs must carry the tick's stamp; ``latest`` inputs (perceived poses at
+    the camera rate) join with whatever value arrived last.
+    """
+
+    def __init__(self, synced: tuple[str, ...], latest: tuple[str, ...] = ()) -> None:
+        self.synced, self.latest = synced, latest
+        self._pending: dict[int, dict[str, object]] = {}
+        self._latest: dict[str, object] = {}
+        self.last_stamp = -1
+
+    def add(self, name: str, stamp_ns: int, value: object) -> Snapshot | None:
+        if name in self.latest:
+            self._latest[name] = value
+            return None
+        if name not in self.synced or stamp_ns < self.last_stamp:
+            return None  # an input this task does not use, or an old tick
+        # (the newest tick again is a re-send: emitted again, consumers answer it again)
+        slot = self._pending.setdefault(stamp_ns, {})
+        slot[name] = value
+        if len(slot) < len(self.synced) or any(n not in self._latest for n in self.latest):
+            return None
+        del self._pending[stamp_ns]
+        for old in [s for s in self._pending if s < stamp_ns]:
+            del self._pending[old]
+        self.last_stamp = stamp_ns
+        return self._snapshot(stamp_ns, {**self._latest, **slot})
+
+    def reset(self) -> None:
+        """Forget pending ticks (after a reset the stamps jump, old halves never complete)."""
+        self._pending.clear()
+
+    @staticmethod
+    def _snapshot(stamp_ns: int, v: dict[str, object]) -> Snapshot:
+        obj = v.get("object")
+        return Snapshot(
+            stamp_ns=stamp_ns,
+            ee=np.asarray(v["ee"], dtype=float),
+            fingers=None if v.get("fingers") is None else np.asarray(v["fingers"], dtype=float),
+            object_pos=None if obj is None else np.asarray(obj[0], dtype=float),
+            object_quat=None if obj is None else np.asarray(obj[1], dtype=float),
+            bin_pos=None if v.get("bin") is None else np.asarray(v["bin"], dtype=float),
+        )
+
+
+def _quat_angular_velocity(q0: np.ndarray, q1: np.ndarray, dt: float) -> np.ndarray:
+    """Body-frame angular velocity (as MuJoCo's free-joint qvel) turning xyzw q0 into q1 in dt."""
+    x0, y0, z0, w0 = q0
+    # q0^-1 * q1 (Hamilton product, xyzw)
+    x1, y1, z1, w1 = q1
+    cx, cy, cz, cw = -x0, -y0, -z0, w0
+    rx = cw * x1 + cx * w1 + cy * z1 - cz * y1
+    ry = cw * y1 - cx * z1 + cy * w1 + cz * x1
+    rz = cw * z1 + cx * y1 - cy * x1 + cz * w1
+    rw = cw * w1 - cx * x1 - cy * y1 - cz * z1
+    if rw < 0:
+        rx, ry, rz, rw = -rx, -ry, -rz, -rw
+    v = np.array([rx, ry, rz])
+    s = float(np.linalg.norm(v))
+    if s < 1e-12:
+        return np.zeros(3)
+    angle = 2.0 * np.arctan2(s, rw)
+    return v / s * angle / dt
+
+
+class ObservationBuilder:
+    """The environment's observation dict of a Snapshot and a desired goal.
+
+    ``fixed_velocity``: when not None, every velocity entry is this constant instead of a
+    finite difference (the paper feeds small fixed velocities on hardware, where
+    differentiated poses are noisy).
+    """
+
+    def __init__(
+        self, task: str, layout: MazeLayout | None = None, fixed_velocity: float | None = None
+    ) -> None:
+        check_task(task)
+        self.task = task
+        self.layout = layout
+        self.fixed_velocity = fixed_velocity
+        self._prev: Snapshot | None = None
+
+    def reset(self) -> None:
+        self._prev = None
+
+    def achieved(self, s: Snapshot) -> np.ndarray:
+        if self.task in ("maze", "reach"):
+            return s.ee.copy()
+        if s.object_pos is None:
+            raise ValueError(f"task {self.task} needs the object pose")
+        return s.object_pos.copy()
+
+    def _velocities(self, s: Snapshot) -> np.ndarray:
+        """[block linear (3), block angular (3), gripper (3)] as in the env's observation."""
+        if self.fixed_velocity is not None:
+            return np.full(9, float(self.fixed_velocity))
+        p = self._prev
+        if p is None or p.object_pos is None or s.stamp_ns <= p.stamp_ns:
+            return np.zeros(9)
+        dt = (s.stamp_ns - p.stamp_ns) * 1e-9
+        lin = (s.object_pos - p.object_pos) / dt
+        ang = _quat_angular_velocity(p.object_quat, s.object_quat, dt)
+        grip = (s.ee - p.ee) / dt
+        return np.concatenate([lin, ang, grip])
+
+    def build(self, s: Snapshot, desired_goal: np.ndarray) -> dict[str, np.ndarray]:
+        """Observation dict; a new stamp advances the finite-difference memory."""
+        goal = np.asarray(desired_goal, dtype=float)
+        if self.task == "maze":
+            if self.layout is None:
+                raise ValueError("the maze observation needs the maze layout (/lgr2/maze_layout)")
+            obs = np.concatenate([s.ee, self.layout.grid.reshape(-1).astype(np.float64)])
+        else:
+            if s.object_pos is None or s.fingers is None:
+                raise ValueError(f"task {self.task} needs the object pose and the finger state")
+            vel = self._velocities(s)
+            obs = np.concatenate([s.ee, s.object_pos, s.object_pos - s.ee, s.fingers, vel])
+            if self.task == "bin":
+                if s.bin_pos is None:
+                    raise ValueError("task bin needs the bin pose")
+                obs = np.concatenate([obs, s.bin_pos])
+        if self._prev is None or s.stamp_ns > self._prev.stamp_ns:
+            self._prev = s
+        return {"observation": obs, "achieved_goal": self.achieved(s), "desired_goal": goal.copy()}
+
+
+def snapshot_is_finite(s: Snapshot) -> bool:
+    return all(v is None or bool(np.all(np.isfinite(v))) for v in dataclasses.astuple(s)[1:])
+
+
+def subgoal_bounds(task: str, layout: MazeLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Box the higher level's subgoals live in (the env's subgoal_low/high)."""
+    if task == "maze":
+        sx = (ws.MAZE_X_RANGE[1] - ws.MAZE_X_RANGE[0]) / (layout.width if layout else ws.MAZE_CELLS)
+        sy = (ws.MAZE_Y_RANGE[1] - ws.MAZE_Y_RANGE[0]) / (layout.height if layout else ws.MAZE_CELLS)
+        return (
+            np.array([ws.MAZE_X_RANGE[0] + sx / 2, ws.MAZE_Y_RANGE[0] + sy / 2, ws.WORK_Z]),
+            np.array([ws.MAZE_X_RANGE[1] - sx / 2, ws.MAZE_Y_RANGE[1] - sy / 2, ws.WORK_Z]),
+        )
+    return ws.SUBGOAL_OFFSET - ws.SUBGOAL_SCALE, ws.SUBGOAL_OFFSET + ws.SUBGOAL_SCALE

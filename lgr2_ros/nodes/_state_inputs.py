@@ -1,0 +1,78 @@
+"""Subscriptions that feed a TickAssembler with the arm's state topics (planner, controller, evaluate)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from lgr2_msgs_py import convert, data, names
+from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.envs.maze_layout import MazeLayout
+from lgr2_ros.graph.state import Snapshot, TickAssembler, required_inputs
+from lgr2_ros.nodes._common import Lgr2Node
+
+
+class StateInputs:
+    """Per-tick snapshots of the task's state topics; ``poses`` picks ground truth or perception."""
+
+    def __init__(
+        self,
+        node: Lgr2Node,
+        task: str,
+        poses: str,
+        on_tick: Callable[[Snapshot], None],
+        on_layout: Callable[[MazeLayout], None] | None = None,
+    ) -> None:
+        if poses not in ("ground_truth", "perceived"):
+            raise ValueError(f"poses must be ground_truth or perceived, got {poses!r}")
+        need = required_inputs(task)
+        latest = tuple(n for n in ("object", "bin") if n in need) if poses == "perceived" else ()
+        synced = tuple(n for n in need if n not in latest)
+        self.assembler = TickAssembler(synced, latest)
+        self.node, self.on_tick, self.on_layout = node, on_tick, on_layout
+        obj_topic = names.PERCEIVED_OBJECT_POSE if poses == "perceived" else names.OBJECT_POSE
+        bin_topic = names.PERCEIVED_BIN_POSE if poses == "perceived" else names.BIN_POSE
+        sub = node.create_subscription
+        sub(PoseStamped, names.EE_POSE, lambda m: self._pose("ee", m), for_topic(names.EE_POSE))
+        if "fingers" in need:
+            sub(JointState, names.GRIPPER_STATE, self._fingers, for_topic(names.GRIPPER_STATE))
+        if "object" in need:
+            sub(PoseStamped, obj_topic, lambda m: self._pose("object", m), for_topic(names.OBJECT_POSE))
+        if "bin" in need:
+            sub(PoseStamped, bin_topic, lambda m: self._pose("bin", m), for_topic(names.BIN_POSE))
+        if task == "maze":
+            sub(String, names.MAZE_LAYOUT, self._layout, for_topic(names.MAZE_LAYOUT))
+        self.bad_inputs = 0
+
+    def _emit(self, name: str, stamp_ns: int, value: object) -> None:
+        snap = self.assembler.add(name, stamp_ns, value)
+        if snap is not None:
+            self.on_tick(snap)
+
+    def _pose(self, name: str, msg: PoseStamped) -> None:
+        p = convert.pose_from_msg(msg, check=False)  # NaN is passed on: the core's guard reacts
+        value = (p.position, p.orientation) if name == "object" else p.position
+        self._emit(name, p.stamp_ns, value)
+
+    def _fingers(self, msg: JointState) -> None:
+        try:
+            g = convert.gripper_state_from_msg(msg)
+        except ValueError as e:
+            self.bad_inputs += 1
+            self.node.status("bad_input", str(e), level=1)
+            return
+        self._emit("fingers", g.stamp_ns, g.fingers)
+
+    def _layout(self, msg: String) -> None:
+        try:
+            d = data.load_json("maze_layout", msg.data)
+            layout = MazeLayout.from_dict(d["layout"])
+        except (ValueError, KeyError, TypeError, json.JSONDecodeError) as e:
+            self.node.status("bad_input", f"maze layout: {e}", level=1)
+            return
+        if self.on_layout is not None:
+            self.on_layout(layout)

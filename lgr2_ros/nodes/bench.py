@@ -1,0 +1,147 @@
+"""``lgr2 bench ros``: control ticks per second through the graph in lockstep (no cameras), and the
+latency from a tick's state publication to the command answering it at 25 Hz realtime.
+
+Both runs bring up sim_bridge, language, planner and controller (scripted policy) as processes,
+send one instruction, and read the bridge's own ``stats`` on /lgr2/status: tick counts per
+``stats_period`` (median over the windows) and the bridge-side latency percentiles (measured
+where the command is received, with the wall time of the same tick's publication). Last, the
+Gymnasium adapter's env steps per second through a lockstep bridge against the same task in-process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import String
+
+from lgr2_msgs_py import convert, names
+from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.bringup import Graph
+from lgr2_ros.envs import workspace as ws
+
+INSTRUCTION = "pick up the block and hold it at x 1.35, y 0.80, z 0.55"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seconds", type=float, default=12.0, help="measuring time per mode")
+    parser.add_argument("--task", default="pick_place", choices=["pick_place", "maze", "bin"])
+
+
+def _measure(mode: str, seconds: float, task: str, log_dir: Path) -> list[dict[str, str]]:
+    graph = Graph(log_dir / mode)
+    sim = {"use_sim_time": True}
+    graph.start("sim_bridge", {"task": task, "mode": mode, "stats_period": 1.0})
+    graph.start("language", {"task": task})
+    graph.start("planner", {"task": task, **sim})
+    graph.start("controller", {"task": task, "watchdog_timeout": 0.0 if mode == "lockstep" else 0.1, **sim})
+    node = rclpy.create_node(f"bench_{os.getpid()}")
+    stats: list[dict[str, str]] = []
+    lock = threading.Lock()
+
+    def on_status(m: DiagnosticArray) -> None:
+        for s in convert.status_from_msg(m):
+            if s.node == "sim_bridge" and s.event == "stats":
+                with lock:
+                    stats.append(s.values)
+
+    node.create_subscription(DiagnosticArray, names.STATUS, on_status, for_topic(names.STATUS))
+    pub = node.create_publisher(String, names.INSTRUCTION, for_topic(names.INSTRUCTION))
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    spin = threading.Thread(target=ex.spin, daemon=True)
+    spin.start()
+    try:
+        deadline = time.monotonic() + 60
+        while not (
+            {"language", "planner"}
+            <= {i.node_name for i in node.get_subscriptions_info_by_topic(names.INSTRUCTION)}
+            and node.get_publishers_info_by_topic(names.EE_POSE)
+        ):
+            if time.monotonic() > deadline or graph.failed():
+                raise RuntimeError(f"the graph did not come up: {graph.failed()}")
+            time.sleep(0.05)
+        pub.publish(String(data=INSTRUCTION))
+        with lock:
+            first = len(stats)
+        time.sleep(seconds)
+        with lock:
+            return stats[first:]
+    finally:
+        ex.shutdown(timeout_sec=2.0)
+        spin.join(timeout=2.0)
+        node.destroy_node()
+        graph.stop()
+
+
+def _adapter_steps_per_s(seconds: float, task: str, log_dir: Path) -> tuple[float, float]:
+    """Random-action env steps per second through RosGraphEnv (lockstep bridge) and in-process."""
+    import lgr2_ros.envs as lgr2_envs
+    from lgr2_ros.nodes.gym_env import RosGraphEnv
+
+    def rate(env) -> float:
+        rng = np.random.default_rng(0)
+        env.reset(seed=0)
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            env.step(rng.uniform(-1, 1, 4))
+            n += 1
+            if n % 50 == 0:
+                env.reset()
+        return n / (time.perf_counter() - t0)
+
+    local = lgr2_envs.make(task, width=16, height=16).unwrapped
+    in_process = rate(local)
+    local.close()
+    graph = Graph(log_dir / "adapter")
+    graph.start("sim_bridge", {"task": task, "mode": "lockstep"})
+    env = RosGraphEnv(task, timeout=60.0)
+    try:
+        through = rate(env)
+    finally:
+        env.close()
+        graph.stop()
+    return through, in_process
+
+
+def run(args: argparse.Namespace) -> int:
+    rclpy.init()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            lock = _measure("lockstep", args.seconds, args.task, Path(tmp))
+            real = _measure("realtime", args.seconds, args.task, Path(tmp))
+            through, in_process = _adapter_steps_per_s(args.seconds / 2, args.task, Path(tmp))
+    finally:
+        rclpy.try_shutdown()
+    rates = [
+        (int(b["ticks"]) - int(a["ticks"])) / (float(b["wall_s"]) - float(a["wall_s"]))
+        for a, b in itertools.pairwise(lock)
+    ][1:]  # the first window includes the start
+    last = real[-1] if real else {}
+    tps = float(np.median(rates)) if rates else 0.0
+    out = {
+        "task": args.task,
+        "lockstep_ticks_per_s": round(tps, 1),
+        "lockstep_realtime_factor": round(tps * ws.CONTROL_DT, 2),
+        "lockstep_windows": len(rates),
+        "latency_ms_p50": round(float(last.get("latency_ms_p50", "nan")), 3),
+        "latency_ms_p99": round(float(last.get("latency_ms_p99", "nan")), 3),
+        "latency_samples": int(float(last.get("latency_samples", 0))),
+        "realtime_rate_hz": 1.0 / ws.CONTROL_DT,
+        "gym_through_ros_steps_per_s": round(through, 1),
+        "gym_in_process_steps_per_s": round(in_process, 1),
+        "loadavg_1min": round(os.getloadavg()[0], 2),
+        "cpus": os.cpu_count(),
+    }
+    print(json.dumps(out))
+    return 0

@@ -1,0 +1,124 @@
+"""controller: the lower-level policy toward the subgoal, then speed/acceleration limits.
+
+A command is computed for a tick once both its state and its subgoal (same stamp) are in,
+and is stamped with that tick. A watchdog (wall clock, period ``watchdog_period``) sends
+zero motion (gripper held) while the state or the subgoal is older than
+``watchdog_timeout`` s (0 disables it: in lockstep nothing moves without a command anyway);
+non-finite states, subgoals or policy outputs also give zero motion. ``fixed_velocity``
+(with ``use_fixed_velocity``) replaces the velocity part of the observation.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from lgr2_msgs_py import convert, data, names
+from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.control.limits import CommandLimiter, LimitConfig, Watchdog
+from lgr2_ros.envs.maze_layout import MazeLayout
+from lgr2_ros.graph.controller import ControllerCore
+from lgr2_ros.graph.policies import make_low_level
+from lgr2_ros.graph.state import ObservationBuilder, Snapshot
+from lgr2_ros.nodes._common import Lgr2Node, main_of
+from lgr2_ros.nodes._state_inputs import StateInputs
+
+DEFAULTS = {
+    "task": "pick_place",
+    "policy": "expert",
+    "poses": "ground_truth",
+    "max_speed": LimitConfig.max_speed,
+    "max_accel": LimitConfig.max_accel,
+    "watchdog_timeout": 0.1,
+    "watchdog_period": 0.02,
+    "use_fixed_velocity": False,
+    "fixed_velocity": 0.0,
+}
+
+
+class Controller(Lgr2Node):
+    def __init__(self) -> None:
+        super().__init__("controller", DEFAULTS)
+        task = self.param("task")
+        fixed = float(self.param("fixed_velocity")) if self.param("use_fixed_velocity") else None
+        self.builder = ObservationBuilder(task, fixed_velocity=fixed)
+        limits = LimitConfig(
+            max_speed=float(self.param("max_speed")), max_accel=float(self.param("max_accel"))
+        )
+        self.core = ControllerCore(
+            make_low_level(self.param("policy"), task), CommandLimiter(limits), self.builder
+        )
+        timeout = float(self.param("watchdog_timeout"))
+        self.watchdog = Watchdog({"state": timeout, "subgoal": timeout})
+        self._states: dict[int, Snapshot] = {}
+        self._subgoals: dict[int, np.ndarray] = {}
+        self._answered = -1
+        self._last: JointState | None = None
+        self._stopped = False
+        self.inputs = StateInputs(self, task, self.param("poses"), self._on_tick, self._on_layout)
+        self.create_subscription(PointStamped, names.SUBGOAL, self._on_subgoal, for_topic(names.SUBGOAL))
+        self.create_subscription(String, names.EPISODE, lambda _: self.core.reset(), for_topic(names.EPISODE))
+        self.pub = self.create_publisher(JointState, names.GRIPPER_CMD, for_topic(names.GRIPPER_CMD))
+        if timeout > 0:
+            self.create_timer(float(self.param("watchdog_period")), self._check_watchdog)
+
+    def _on_layout(self, layout: MazeLayout) -> None:
+        self.builder.layout = layout
+
+    def _on_tick(self, s: Snapshot) -> None:
+        self.watchdog.feed("state", time.monotonic())
+        self._states[s.stamp_ns] = s
+        self._try(s.stamp_ns)
+
+    def _on_subgoal(self, msg: PointStamped) -> None:
+        t = convert.stamp_ns(msg.header.stamp)
+        self.watchdog.feed("subgoal", time.monotonic())
+        self._subgoals[t] = np.array([msg.point.x, msg.point.y, msg.point.z])
+        self._try(t)
+
+    def _try(self, stamp: int) -> None:
+        if stamp < self._answered or stamp not in self._states or stamp not in self._subgoals:
+            return
+        if stamp == self._answered and self._last is not None:  # a re-sent tick: the same answer again
+            self._states.pop(stamp), self._subgoals.pop(stamp)
+            self.pub.publish(self._last)
+            return
+        s, sg = self._states.pop(stamp), self._subgoals.pop(stamp)
+        for d in (self._states, self._subgoals):
+            for old in [k for k in d if k < stamp]:
+                del d[old]
+        action, reasons = self.core.on_tick(s, sg)
+        self._answered = stamp
+        self._last = convert.command_to_msg(data.Command(stamp, action))
+        self.pub.publish(self._last)
+        if self._stopped and not reasons:
+            self._stopped = False
+            self.status("resumed", "state and subgoal are fresh again")
+        if any(r.startswith(("nan", "policy_error", "shape")) for r in reasons):
+            self.status("guard", f"zero motion at stamp {stamp}: {', '.join(reasons)}", level=1)
+
+    def _check_watchdog(self) -> None:
+        stale = self.watchdog.stale(time.monotonic())
+        if not stale:
+            return
+        action = self.core.limiter.stop()
+        self.pub.publish(convert.command_to_msg(data.Command(self.now_ns(), action, names.WATCHDOG_FRAME)))
+        if not self._stopped:
+            self._stopped = True
+            self.status(
+                "watchdog",
+                f"zero motion: {' and '.join(stale)} older than {self.watchdog.timeouts['state']:g} s",
+                level=1,
+            )
+
+
+def main(args: list[str] | None = None) -> int:
+    return main_of(Controller, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,323 @@
+"""evaluate: N episodes through the graph, every topic recorded to a rosbag2 MCAP bag.
+
+Per episode: pause the bridge, set its ``seed`` parameter, reset, publish the episode's
+instruction in words, wait until the planner acknowledges the goal (or the language stage
+rejects it), resume, and watch ticks until the goal is reached or ``k x n`` ticks passed.
+Episode windows are announced on /lgr2/status (``episode_start`` / ``episode_end``) so
+``lgr2 bag-report`` recomputes the same summary from the bag. SIGINT or SIGTERM at any
+point closes the bag (readable) and writes the summary of the finished episodes.
+The summary is printed as one JSON line on stdout and written to ``summary`` (JSON).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import SetBool, Trigger
+
+from lgr2_msgs_py import convert, data, names
+from lgr2_msgs_py.qos import profile
+from lgr2_ros.bagio.metrics import EpisodeData, episode_metrics, summarize
+from lgr2_ros.bagio.recorder import BagRecorder
+from lgr2_ros.graph.episodes import instruction_for, max_ticks
+from lgr2_ros.graph.state import TickAssembler, required_inputs
+from lgr2_ros.nodes._common import Lgr2Node
+
+DEFAULTS = {
+    "task": "pick_place",
+    "episodes": 3,
+    "seed": 0,
+    "bag": "",
+    "summary": "",
+    "max_ticks": 0,
+    "ack_timeout": 30.0,
+    "episode_timeout": 120.0,
+    "record_images": True,
+}
+
+
+class StopRequestedError(Exception):
+    """SIGINT/SIGTERM arrived: stop at once, keep what was recorded."""
+
+
+class Evaluate(Lgr2Node):
+    def __init__(self, stop: threading.Event) -> None:
+        super().__init__("evaluate", DEFAULTS)
+        self.stop = stop
+        self.task = self.param("task")
+        self._lock = threading.Lock()
+        self._wake = threading.Condition(self._lock)
+        self._statuses: list[data.Status] = []
+        self._episode: EpisodeData | None = None
+        self._window_start = 0
+        self._done_stamp: int | None = None
+        self._ticks_left = 0
+        self.assembler = TickAssembler(tuple(n for n in required_inputs(self.task) if n in ("ee", "object")))
+        bag = self.param("bag")
+        self.bag = BagRecorder(bag) if bag else None
+        for spec in names.TOPICS:
+            if spec.type.startswith("sensor_msgs/msg/Image") and not self.param("record_images"):
+                continue
+            msg_type = convert.message_class(spec.type)
+            if self.bag is not None:
+                self.bag.add_topic(spec.name, spec.type, spec.qos)
+            self.create_subscription(
+                msg_type,
+                spec.name,
+                lambda raw, s=spec, t=msg_type: self._on_raw(s, t, raw),
+                profile(spec.qos),
+                raw=True,
+            )
+        self.instruction_pub = self.create_publisher(String, names.INSTRUCTION, profile(names.RELIABLE))
+        self.reset_cli = self.create_client(Trigger, names.RESET)
+        self.pause_cli = self.create_client(SetBool, names.PAUSE)
+        self.param_cli = self.create_client(SetParameters, "/sim_bridge/set_parameters")
+        self.results: list[dict] = []
+
+    # -- recording and live tracking (executor thread) ------------------------------------------
+    def _on_raw(self, spec: names.TopicSpec, msg_type: type, raw: bytes) -> None:
+        with self._lock:
+            if self.bag is not None:
+                self.bag.write(spec.name, time.time_ns(), raw)
+            if spec.name == names.STATUS:
+                self._statuses += convert.status_from_msg(deserialize_message(raw, DiagnosticArray))
+                self._wake.notify_all()
+            elif self._episode is not None and spec.name in (names.EE_POSE, names.OBJECT_POSE):
+                m = deserialize_message(raw, PoseStamped)
+                p = convert.pose_from_msg(m, check=False)
+                if p.stamp_ns >= self._window_start:
+                    snap = self.assembler.add(
+                        "ee" if spec.name == names.EE_POSE else "object",
+                        p.stamp_ns,
+                        (p.position, p.orientation) if spec.name == names.OBJECT_POSE else p.position,
+                    )
+                    if snap is not None:
+                        self._on_tick(snap)
+            elif self._episode is not None and spec.name == names.GRIPPER_CMD:
+                m = deserialize_message(raw, JointState)
+                s = convert.stamp_ns(m.header.stamp)
+                ep = self._episode
+                if (
+                    s >= self._window_start
+                    and len(m.position) == 4
+                    and m.header.frame_id != names.WATCHDOG_FRAME
+                    and s not in ep.command_stamps_ns
+                ):
+                    ep.add_command(s, np.array(m.position, dtype=float))
+
+    def _on_tick(self, snap) -> None:
+        ep = self._episode
+        if ep is None or self._done_stamp is not None or (ep.stamps_ns and snap.stamp_ns <= ep.stamps_ns[-1]):
+            return  # no episode, over, or a re-sent tick
+        achieved = snap.ee if self.task in ("maze", "reach") else snap.object_pos
+        reached = ep.add_tick(snap.stamp_ns, snap.ee, achieved)
+        self._ticks_left -= 1
+        if reached or self._ticks_left <= 0:
+            self._done_stamp = snap.stamp_ns
+            self._wake.notify_all()
+
+    # -- episode driver (main thread) ---------------------------------------------------------
+    def _wait(self, pred, timeout: float, what: str):
+        deadline = time.monotonic() + timeout
+        with self._lock:
+            while True:
+                if self.stop.is_set():
+                    raise StopRequestedError
+                got = pred()
+                if got:
+                    return got
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
+                self._wake.wait(min(left, 0.05))
+
+    def _call(self, client, request, what: str, timeout: float = 10.0):
+        deadline = time.monotonic() + timeout
+        while not client.service_is_ready():  # not wait_for_service: it would not see SIGINT
+            if self.stop.is_set():
+                raise StopRequestedError
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the service for {what} is not available (is sim_bridge running?)")
+            time.sleep(0.01)
+        future = client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done():
+            if self.stop.is_set():
+                raise StopRequestedError
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{what} did not answer within {timeout:g} s")
+            time.sleep(0.002)
+        return future.result()
+
+    def _pause(self, on: bool) -> None:
+        self._call(self.pause_cli, SetBool.Request(data=on), "pause")
+
+    def _set_seed(self, seed: int) -> None:
+        req = SetParameters.Request(
+            parameters=[
+                ParameterMsg(
+                    name="seed",
+                    value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=seed),
+                )
+            ]
+        )
+        res = self._call(self.param_cli, req, "set seed")
+        if not res.results[0].successful:
+            raise RuntimeError(f"sim_bridge refused seed {seed}: {res.results[0].reason}")
+
+    def wait_for_graph(self, timeout: float = 60.0) -> None:
+        """Until the language and planner nodes listen to instructions (publishing earlier loses them)."""
+        deadline = time.monotonic() + timeout
+        while not {"language", "planner"} <= {
+            i.node_name for i in self.get_subscriptions_info_by_topic(names.INSTRUCTION)
+        }:
+            if self.stop.is_set():
+                raise StopRequestedError
+            if time.monotonic() > deadline:
+                raise TimeoutError("no language and planner nodes subscribe to /lgr2/instruction")
+            time.sleep(0.02)
+
+    def run_episode(self, index: int) -> dict:
+        self._pause(True)
+        self._set_seed(int(self.param("seed")) + index)
+        res = self._call(self.reset_cli, Trigger.Request(), "reset")
+        if not res.success:
+            raise RuntimeError(f"reset failed: {res.message}")
+        ep = data.load_json("episode", res.message)
+        text = instruction_for(self.task, ep)
+        with self._lock:
+            seen = len(self._statuses)
+        self.instruction_pub.publish(String(data=text))
+
+        def answer():
+            for s in self._statuses[seen:]:
+                if s.values.get("instruction") == text and (
+                    (s.node == "planner" and s.event == "goal")
+                    or (s.node == "language" and s.event == "rejected")
+                ):
+                    return s
+            return None
+
+        ack = self._wait(answer, float(self.param("ack_timeout")), f"the planner to take {text!r}")
+        if ack.event == "rejected":
+            return {
+                "episode": index,
+                "seed": ep["seed"],
+                "success": False,
+                "ticks": 0,
+                "rejected": ack.message,
+                "time_to_success_s": None,
+                "path_length_m": 0.0,
+                "command_jerk_rms": None,
+            }
+        goal = np.array([float(v) for v in ack.values["goal"].split(",")])
+        start = int(ep["stamp_ns"])
+        with self._lock:
+            self._episode = EpisodeData(goal=goal, tolerance=float(ack.values["tolerance"]))
+            self._window_start, self._done_stamp = start, None
+            self._ticks_left = int(self.param("max_ticks")) or max_ticks(self.task)
+            self.assembler = TickAssembler(self.assembler.synced)
+        self.status(
+            "episode_start",
+            f"episode {index}: {text}",
+            episode=index,
+            seed=ep["seed"],
+            start_ns=start,
+            instruction=text,
+        )
+        self._pause(False)
+        try:
+            self._wait(
+                lambda: self._done_stamp is not None, float(self.param("episode_timeout")), "the episode"
+            )
+        finally:
+            self._pause(True)
+        with self._lock:
+            epd, end = self._episode, self._done_stamp
+            self._episode = None
+        epd.keep_commands_before(end)  # the same window the bag report uses
+        m = {"episode": index, "seed": ep["seed"], **episode_metrics(epd)}
+        self.status(
+            "episode_end",
+            f"episode {index}: {'success' if m['success'] else 'failure'}",
+            episode=index,
+            start_ns=start,
+            end_ns=end,
+            success=m["success"],
+        )
+        return m
+
+    def summary(self) -> dict:
+        return {
+            "task": self.task,
+            **summarize(self.results),
+            "bag": self.param("bag") or None,
+            "episode_results": self.results,
+        }
+
+    def close(self) -> None:
+        with self._lock:
+            if self.bag is not None:
+                self.bag.set_custom_data("lgr2_summary", json.dumps(summarize(self.results)))
+                self.bag.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    node = Evaluate(stop)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    code = 0
+    try:
+        n = int(node.param("episodes"))
+        if n > 0:
+            node.wait_for_graph()
+        for i in range(n):
+            node.results.append(node.run_episode(i))
+    except StopRequestedError:
+        code = 130
+    except (TimeoutError, RuntimeError, ValueError) as e:
+        print(f"evaluate: {e}", file=sys.stderr)
+        code = 1
+    finally:
+        summary = node.summary()
+        summary["interrupted"] = code == 130
+        time.sleep(0.1)
+        node.close()
+        path = node.param("summary") or (
+            str(Path(node.param("bag")) / "summary.json") if node.param("bag") else ""
+        )
+        if path:
+            Path(path).write_text(json.dumps(summary, indent=2) + "\n")
+        print(json.dumps({k: v for k, v in summary.items() if k != "episode_results"}), flush=True)
+        executor.shutdown(timeout_sec=2.0)
+        spinner.join(timeout=2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0 if code == 130 else code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,136 @@
+"""planner: the higher-level policy; a subgoal per tick (a new one every k ticks) toward g*.
+
+g* and its tolerance come from /lgr2/reward_params (latched; /lgr2/goal carries the same
+point for foreign nodes). A new /lgr2/instruction or a new episode (/lgr2/episode) drops
+the goal at once: without a goal the planner publishes nothing. Reports ``goal`` and
+``success`` (first tick within the tolerance) on /lgr2/status.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from std_msgs.msg import String
+
+from lgr2_msgs_py import convert, data, names
+from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.envs import workspace as ws
+from lgr2_ros.envs.maze_layout import MazeLayout
+from lgr2_ros.graph.planner import PlannerCore
+from lgr2_ros.graph.policies import make_high_level
+from lgr2_ros.graph.state import ObservationBuilder, Snapshot, snapshot_is_finite
+from lgr2_ros.nodes._common import Lgr2Node, main_of
+from lgr2_ros.nodes._state_inputs import StateInputs
+
+DEFAULT_K = {"maze": 15, "pick_place": 7, "bin": 8, "reach": 7}
+DEFAULTS = {"task": "pick_place", "k": 0, "policy": "expert", "poses": "ground_truth"}
+
+
+class Planner(Lgr2Node):
+    def __init__(self) -> None:
+        super().__init__("planner", DEFAULTS)
+        self.task = self.param("task")
+        spec, k = self.param("policy"), int(self.param("k"))
+        if spec == "expert":
+            k = k or DEFAULT_K[self.task]
+        self.high, k = make_high_level(spec, self.task, k)  # k = 0: the policy's own k
+        k = k or DEFAULT_K[self.task]
+        self.builder = ObservationBuilder(self.task)
+        self.core = PlannerCore(self.task, k, self.high, self.builder)
+        self._params: dict | None = None
+        self._bin: np.ndarray | None = None
+        self._seen_episode = False
+        self.inputs = StateInputs(self, self.task, self.param("poses"), self._on_tick, self._on_layout)
+        self.pub = self.create_publisher(PointStamped, names.SUBGOAL, for_topic(names.SUBGOAL))
+        # Created in this order on purpose: when several are ready at once the executor takes
+        # them in creation order, so a reset or an instruction is seen before the params it caused.
+        self.create_subscription(String, names.EPISODE, self._on_episode, for_topic(names.EPISODE))
+        self.create_subscription(
+            String, names.INSTRUCTION, self._on_instruction, for_topic(names.INSTRUCTION)
+        )
+        self.create_subscription(String, names.REWARD_PARAMS, self._on_params, for_topic(names.REWARD_PARAMS))
+
+    def _on_layout(self, layout: MazeLayout) -> None:
+        self.builder.layout = layout
+        if hasattr(self.high, "layout"):
+            self.high.layout = layout
+
+    def _on_episode(self, msg: String) -> None:
+        # The first episode this planner hears of is the one in progress (latched, possibly
+        # delivered after a goal when the bridge starts last): only later ones are new episodes.
+        if self._seen_episode:
+            self._drop_goal("a new episode")
+        self._seen_episode = True
+
+    def _on_instruction(self, msg: String) -> None:
+        if self._params is not None and self._params.get("instruction") == msg.data:
+            return  # its params were already taken (they can overtake the instruction)
+        self._drop_goal("a new instruction")
+
+    def _drop_goal(self, why: str) -> None:
+        if self.core.goal is not None:
+            self.status("goal_dropped", f"{why} preempts the goal")
+        self.core.clear_goal()
+        self._params = None
+        self.inputs.assembler.reset()
+
+    def _on_params(self, msg: String) -> None:
+        try:
+            p = json.loads(msg.data)
+            if p.get("task") != self.task:
+                raise ValueError(
+                    f"reward params are for task {p.get('task')!r}, this planner runs {self.task!r}"
+                )
+            goal = np.asarray(p["goal"], dtype=float)
+            tol = float(p["tolerance"])
+            if goal.shape != (3,) or not np.all(np.isfinite(goal)):
+                raise ValueError(f"goal {p['goal']} is not 3 finite numbers")
+        except (ValueError, KeyError, TypeError) as e:
+            self.status("bad_input", f"reward params: {e}", level=1)
+            return
+        self._params = p
+        if p.get("goal_source") == "env":
+            if self._bin is None:
+                self.status("waiting", "goal from the bin pose: waiting for /lgr2/bin_pose", level=1)
+                return
+            goal = np.array([self._bin[0], self._bin[1], ws.BIN_GOAL_Z])
+        self.core.set_goal(goal, tol)
+        self.status(
+            "goal",
+            f"goal {np.round(goal, 4).tolist()} tolerance {tol:g}",
+            goal=",".join(f"{v:.6f}" for v in goal),
+            tolerance=tol,
+            instruction=p.get("instruction", ""),
+        )
+
+    def _on_tick(self, s: Snapshot) -> None:
+        if s.bin_pos is not None:
+            self._bin = s.bin_pos
+        if not snapshot_is_finite(s):
+            self.status("bad_input", f"non-finite state at stamp {s.stamp_ns}: no subgoal", level=1)
+            return
+        try:
+            step = self.core.on_tick(s)
+        except ValueError as e:
+            self.status("error", str(e), level=2)
+            return
+        if step is None:
+            return
+        self.pub.publish(convert.point_to_msg(data.Point(s.stamp_ns, step.subgoal)))
+        if step.success:
+            self.status(
+                "success",
+                f"goal reached within {self.core.tolerance:g} m",
+                distance=f"{step.distance:.4f}",
+                stamp_ns=s.stamp_ns,
+            )
+
+
+def main(args: list[str] | None = None) -> int:
+    return main_of(Planner, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,244 @@
+"""sim_bridge: MuJoCo stands in for the arm and the RealSense, on the topics they use.
+
+Publishes per tick /clock, /lgr2/ee_pose, /lgr2/gripper_state, /lgr2/object_pose and
+/lgr2/bin_pose (ground truth, one stamp per tick), camera topics every
+``round(25 / camera_rate_hz)`` ticks, and latched /lgr2/episode, /lgr2/maze_layout,
+/lgr2/camera_pose. Obeys /lgr2/gripper_cmd.
+
+mode ``realtime``: a wall timer at ``rate_hz`` steps with the latest command, or holds
+still when none arrived within ``cmd_timeout`` (what an arm driver does). mode
+``lockstep``: one step per command answering the pending tick (equal stamps), so runs are
+deterministic and as fast as the graph; the pending tick is re-sent every
+``lockstep_resend`` s of wall time while nobody answers.
+Services: /lgr2/sim/reset (Trigger, uses parameter ``seed`` then increments it; the
+answer's message is the episode JSON), /lgr2/sim/pause (SetBool).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from lgr2_msgs_py import convert, data, names
+from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.envs import workspace as ws
+from lgr2_ros.graph.bridge import LatencyMeter, LockstepGate, SimBridgeCore
+from lgr2_ros.nodes._common import Lgr2Node, main_of
+
+DEFAULTS = {
+    "task": "pick_place",
+    "seed": 0,
+    "mode": "realtime",
+    "rate_hz": 1.0 / ws.CONTROL_DT,
+    "camera_rate_hz": 0.0,
+    "width": 640,
+    "height": 480,
+    "cmd_timeout": 0.1,
+    "lockstep_resend": 0.5,
+    "start_paused": False,
+    "stats_period": 1.0,
+}
+
+
+class SimBridge(Lgr2Node):
+    def __init__(self) -> None:
+        super().__init__("sim_bridge", DEFAULTS)
+        self.mode = self.param("mode")
+        if self.mode not in ("realtime", "lockstep"):
+            raise ValueError(f"mode must be realtime or lockstep, got {self.mode!r}")
+        if self.get_parameter("use_sim_time").value:
+            raise ValueError("sim_bridge publishes /clock itself: do not give it use_sim_time:=true")
+        self.core = SimBridgeCore(
+            self.param("task"), int(self.param("seed")), int(self.param("width")), int(self.param("height"))
+        )
+        cam = float(self.param("camera_rate_hz"))
+        self.camera_every = max(1, round((1.0 / ws.CONTROL_DT) / cam)) if cam > 0 else 0
+        self.gate = LockstepGate()
+        self.latency = LatencyMeter()
+        self.paused = bool(self.param("start_paused"))
+        self._unpublished = True
+        self._last_cmd: tuple[float, np.ndarray] | None = None
+        self._grip = 1.0
+        self._ticks = 0
+        p = {
+            n: self.create_publisher(m, n, for_topic(n))
+            for n, m in (
+                (names.CLOCK, convert.Clock),
+                (names.EE_POSE, convert.PoseStamped),
+                (names.GRIPPER_STATE, JointState),
+                (names.OBJECT_POSE, convert.PoseStamped),
+                (names.BIN_POSE, convert.PoseStamped),
+                (names.EPISODE, convert.String),
+                (names.MAZE_LAYOUT, convert.String),
+                (names.CAMERA_POSE, convert.PoseStamped),
+                (names.COLOR_IMAGE, convert.Image),
+                (names.DEPTH_IMAGE, convert.Image),
+                (names.CAMERA_INFO, convert.CameraInfo),
+            )
+        }
+        self.pub = p
+        self.create_subscription(
+            JointState, names.GRIPPER_CMD, self._on_command, for_topic(names.GRIPPER_CMD)
+        )
+        self.create_service(Trigger, names.RESET, self._on_reset)
+        self.create_service(SetBool, names.PAUSE, self._on_pause)
+        self.add_on_set_parameters_callback(self._check_params)
+        if self.mode == "realtime":
+            self.create_timer(1.0 / float(self.param("rate_hz")), self._realtime_tick)
+        else:
+            self.create_timer(float(self.param("lockstep_resend")), self._resend)
+        self.create_timer(float(self.param("stats_period")), self._stats)
+        self._t0 = time.monotonic()
+        self._reset(self.core.seed)
+
+    # -- parameters and services -----------------------------------------------------------
+    def _check_params(self, params: list[Parameter]) -> SetParametersResult:
+        for prm in params:
+            if prm.name == "seed":
+                if prm.type_ != Parameter.Type.INTEGER:
+                    return SetParametersResult(successful=False, reason="seed must be an integer")
+                self.core.seed = int(prm.value)
+            elif prm.name in ("task", "mode", "width", "height", "rate_hz", "camera_rate_hz"):
+                return SetParametersResult(successful=False, reason=f"{prm.name} is fixed at start-up")
+        return SetParametersResult(successful=True)
+
+    def _reset(self, seed: int) -> dict:
+        ep = self.core.reset(seed)
+        self.set_parameters([Parameter("seed", Parameter.Type.INTEGER, seed + 1)])
+        self._last_cmd = None
+        self.gate.pending = None
+        stamp = self.core.time_ns
+        self.pub[names.EPISODE].publish(convert.string_msg(data.dump_json("episode", ep)))
+        if "layout" in ep:
+            self.pub[names.MAZE_LAYOUT].publish(
+                convert.string_msg(data.dump_json("maze_layout", {"layout": ep["layout"]}))
+            )
+        pos, quat = self.core.camera_pose()
+        self.pub[names.CAMERA_POSE].publish(convert.pose_to_msg(data.Pose(stamp, pos, quat)))
+        self._unpublished = True
+        if not self.paused:
+            self._publish_tick()
+        return ep
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        try:
+            ep = self._reset(self.core.seed)
+        except (ValueError, RuntimeError) as e:
+            response.success, response.message = False, str(e)
+            return response
+        response.success, response.message = True, data.dump_json("episode", ep)
+        return response
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self.paused = bool(request.data)
+        if not self.paused:
+            if self._unpublished:
+                self._publish_tick()
+            elif self.gate.pending is not None:
+                self._publish_tick(resend=True)
+        response.success, response.message = True, "paused" if self.paused else "running"
+        return response
+
+    # -- ticks -----------------------------------------------------------------------------
+    def _publish_tick(self, resend: bool = False) -> None:
+        s = self.core.snapshot()
+        t = s.stamp_ns
+        self.pub[names.CLOCK].publish(convert.clock_msg(t))
+        if s.object_pos is not None:
+            self.pub[names.OBJECT_POSE].publish(
+                convert.pose_to_msg(data.Pose(t, s.object_pos, s.object_quat))
+            )
+        if s.bin_pos is not None:
+            self.pub[names.BIN_POSE].publish(convert.pose_to_msg(data.Pose(t, s.bin_pos)))
+        if s.fingers is not None:
+            self.pub[names.GRIPPER_STATE].publish(
+                convert.gripper_state_to_msg(data.GripperState(t, s.fingers))
+            )
+        if self.camera_every and self.core.steps % self.camera_every == 0 and not resend:
+            self._publish_camera(t)
+        if self.mode == "lockstep":
+            self.gate.publish(t)
+        if not resend:
+            self.latency.sent(t, time.monotonic())
+        self.pub[names.EE_POSE].publish(convert.pose_to_msg(data.Pose(t, s.ee)))
+        self._unpublished = False
+        if not resend:
+            self._ticks += 1
+
+    def _publish_camera(self, t: int) -> None:
+        rgb, depth_mm, info = self.core.render()
+        self.pub[names.COLOR_IMAGE].publish(convert.color_to_msg(data.Image(t, rgb, names.OPTICAL_FRAME)))
+        self.pub[names.DEPTH_IMAGE].publish(
+            convert.depth_to_msg(data.Image(t, depth_mm, names.OPTICAL_FRAME))
+        )
+        self.pub[names.CAMERA_INFO].publish(
+            convert.intrinsics_to_msg(
+                data.Intrinsics(
+                    t, info.width, info.height, info.fx, info.fy, info.cx, info.cy, names.OPTICAL_FRAME
+                )
+            )
+        )
+
+    def _on_command(self, msg: JointState) -> None:
+        now = time.monotonic()
+        try:
+            cmd = convert.command_from_msg(msg)
+        except ValueError as e:
+            self.status("bad_command", str(e), level=1)
+            return
+        from_watchdog = cmd.frame_id == names.WATCHDOG_FRAME
+        if not from_watchdog:
+            self.latency.received(cmd.stamp_ns, now)
+        if not np.all(np.isfinite(cmd.action)):
+            self.status("bad_command", f"non-finite command {cmd.action.tolist()} ignored", level=1)
+            return
+        if self.mode == "realtime":
+            self._last_cmd = (now, cmd.action)
+        elif not self.paused and not from_watchdog and self.gate.accept(cmd.stamp_ns):
+            self._step(cmd.action)
+            self._publish_tick()
+
+    def _step(self, action: np.ndarray) -> None:
+        self._grip = float(np.clip(action[3], -1.0, 1.0))
+        self.core.step(action)
+
+    def _realtime_tick(self) -> None:
+        if self.paused:
+            return
+        now = time.monotonic()
+        fresh = self._last_cmd is not None and now - self._last_cmd[0] <= float(self.param("cmd_timeout"))
+        self._step(self._last_cmd[1] if fresh else np.array([0.0, 0.0, 0.0, self._grip]))
+        self._publish_tick()
+
+    def _resend(self) -> None:
+        if not self.paused and self.gate.pending is not None:
+            self._publish_tick(resend=True)
+
+    def _stats(self) -> None:
+        wall = time.monotonic() - self._t0
+        self.status(
+            "stats",
+            f"{self._ticks} ticks in {wall:.1f} s",
+            log=False,
+            mode=self.mode,
+            ticks=self._ticks,
+            wall_s=f"{wall:.3f}",
+            steps=self.core.steps,
+            **{k: f"{v:.4f}" for k, v in self.latency.percentiles_ms().items()},
+        )
+
+    def close(self) -> None:
+        self.core.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    return main_of(SimBridge, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

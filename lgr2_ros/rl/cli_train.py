@@ -1,0 +1,93 @@
+"""``lgr2 train``: train one algorithm on one task with one seed; resumes an interrupted run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+from lgr2_ros.rl.algorithm import ALGORITHMS
+from lgr2_ros.rl.config import PRESETS, load_config, make_config
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--task", required=True, help="maze, pick_place, bin, kitchen, reach or a gymnasium id"
+    )
+    parser.add_argument("--algo", required=True, help=f"one of {', '.join(sorted(ALGORITHMS))}")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--steps", type=int, default=None, help="total environment steps (overrides the preset)"
+    )
+    parser.add_argument("--preset", choices=sorted(PRESETS), default="cpu")
+    parser.add_argument(
+        "--config", default=None, help="YAML file of config overrides (applied on the preset)"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="one config override, YAML-typed (repeatable), e.g. --set demo_episodes=1",
+    )
+    parser.add_argument(
+        "--reward-params",
+        default=None,
+        help="RewardParams JSON file from the language stage (r_phi for l2r and the hierarchies)",
+    )
+    parser.add_argument("--out", default=None, help="run folder (default runs/<task>/<algo>/seed<N>)")
+    parser.add_argument(
+        "--export", default=None, help="also copy the trained policy folder here, e.g. policies/<task>/<algo>"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-tensorboard", action="store_true", help="CSV metrics only")
+
+
+def build_config(args: argparse.Namespace):
+    import yaml
+
+    cfg = load_config(args.config, args.preset) if args.config else make_config(args.preset)
+    overrides = cfg.to_dict()
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"lgr2 train: --set expects KEY=VALUE, got {item!r}")
+        overrides[key] = yaml.safe_load(value)
+    if args.steps is not None:
+        overrides["total_steps"] = args.steps
+    if args.reward_params:
+        overrides["extra"] = {
+            **overrides.get("extra", {}),
+            "reward_params": str(Path(args.reward_params).resolve()),
+        }
+    overrides.pop("preset")
+    return make_config(args.preset, overrides)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lgr2_ros.rl.trainer import Trainer
+
+    if args.algo not in ALGORITHMS:
+        raise SystemExit(f"lgr2 train: unknown --algo {args.algo!r}; choose from {sorted(ALGORITHMS)}")
+    cfg = build_config(args)
+    out = Path(args.out or f"runs/{args.task}/{args.algo}/seed{args.seed}")
+    trainer = Trainer(
+        args.task,
+        args.algo,
+        args.seed,
+        cfg,
+        out,
+        progress=not args.no_progress,
+        tensorboard=not args.no_tensorboard,
+    )
+    result = trainer.train()
+    if args.export:
+        dest = Path(args.export)
+        if dest.exists():
+            shutil.rmtree(dest)
+        shutil.copytree(out / "policy", dest)
+    final = {k: v for k, v in result.items() if k not in ("seed", "step")}
+    summary = {"task": args.task, "algo": args.algo, "seed": args.seed, "out": str(out)}
+    print(json.dumps({**summary, "steps": trainer.counters["steps"], **final}))
+    return 0

@@ -1,0 +1,59 @@
+"""HAC (Levy et al. 2019) with SAC levels: hindsight action, hindsight goal and subgoal-testing rows.
+
+For every segment the higher level stores
+
+1. a hindsight action row: the action replaced by the subgoal that was actually achieved
+   (the achieved goal at the segment's end), as if the lower level were optimal, with the
+   sparse reward -1{||achieved - g*|| > eps} of that reached state;
+2. hindsight goal rows: the same rows drawn with g* replaced by an achieved goal from later
+   in the episode and the sparse reward recomputed (HER at sample time, ``high_replay``);
+3. a subgoal-testing row, on the segments chosen for a test (probability
+   ``subgoal_test_prob``, the lower level then acts without exploration noise) whose
+   subgoal was missed: the original action, reward -k and discount 0.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from lgr2_ros.rl.hierarchy import Hierarchical, HierEpisode
+from lgr2_ros.rl.high_replay import HighRows
+from lgr2_ros.rl.replay import RewardFn
+
+
+class HAC(Hierarchical):
+    name: ClassVar[str] = "hac"
+    rows_per_segment: ClassVar[int] = 2
+    uses_subgoal_tests: ClassVar[bool] = True
+
+    def high_reward(self) -> tuple[RewardFn | None, str, int]:
+        return self.low_reward, "reached", self.cfg.relabel_k
+
+    def high_reward_low(self) -> float | None:
+        return -float(self.k)
+
+    def segment_reward(self, reached, subgoal, goal, env_return) -> np.ndarray:
+        return np.asarray(self.low_reward(reached, goal), np.float32)
+
+    def high_rows(self, ep: HierEpisode) -> HighRows:
+        s, e = ep.starts, ep.ends
+        n = s.shape[0]
+        reached = ep.ag[e]
+        hindsight = self.space.action(reached)
+        missed = ep.tested & (self.low_reward(reached, ep.subgoal[s]) < 0)
+        p = np.flatnonzero(missed)
+        return HighRows(
+            segment=np.concatenate([np.arange(n), p]),
+            obs=np.concatenate([ep.obs[s], ep.obs[s][p]]),
+            next_obs=np.concatenate([ep.obs[e], ep.obs[e][p]]),
+            goal=np.concatenate([ep.goal[s], ep.goal[s][p]]),
+            action=np.concatenate([hindsight, ep.high_action[p]]),
+            subgoal=np.concatenate([self.space.subgoal(hindsight), ep.subgoal[s][p]]),
+            reward=np.concatenate(
+                [self.low_reward(reached, ep.goal[s]), np.full(p.shape[0], -float(self.k))]
+            ).astype(np.float32),
+            discount=np.concatenate([np.ones(n), np.zeros(p.shape[0])]).astype(np.float32),
+            fixed=np.concatenate([np.zeros(n, bool), np.ones(p.shape[0], bool)]),
+        )

@@ -1,0 +1,640 @@
+"""Two-level goal-conditioned SAC: the machinery LGR2, HIER and HAC share.
+
+Every k ticks the higher level (SAC on [observation, final goal g*]) emits a subgoal in
+the task's bounded subgoal space (its tanh action scaled onto ``subgoal_low..high``;
+coordinates where low == high, such as the maze's table height, are fixed and not part of
+its action). The lower level (SAC on [observation, subgoal], HER over the whole episode,
+reward -1{||achieved - subgoal|| > eps} from the task's ``compute_reward``) acts every
+tick. The subclasses differ only in what they store for the higher level and how it is
+rewarded (``high_replay``), which is the question the paper asks.
+
+Options live in ``cfg.extra`` (the core's free-form config slot), see ``HierOptions``.
+Non-stationarity is measured as in DESIGN.md section 5: the mean distance between each
+subgoal and the achieved goal k ticks later, per episode, and the higher-level reward
+drift: the higher-level rows of one fixed probe episode re-simulated from their saved
+MuJoCo states under the current and under an earlier lower policy, and re-scored.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from abc import abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import torch
+
+from lgr2_ros.rl import policy_io
+from lgr2_ros.rl.algorithm import Algorithm
+from lgr2_ros.rl.config import Config
+from lgr2_ros.rl.demos import collect_demonstrations, demo_arrays, demo_buffer
+from lgr2_ros.rl.high_replay import SCORE_ON, HighReplay, HighRows
+from lgr2_ros.rl.replay import Batch, EpisodeReplay, RewardFn, env_reward_fn
+from lgr2_ros.rl.rollout import Episode
+from lgr2_ros.rl.sac import METRICS, SACAgent
+from lgr2_ros.rl.tasks import horizon
+
+KIND = "hierarchical"
+_MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+@dataclass(frozen=True)
+class HierOptions:
+    """Hierarchy settings, read from ``cfg.extra``.
+
+    ``k``: ticks per subgoal (default round(sqrt(horizon)): 15 maze, 7 pick_place, 8 bin,
+    17 kitchen, as DESIGN.md section 4). ``high_updates_ratio``: higher-level updates per
+    lower-level update (the higher level sees k times fewer transitions). ``rphi_on``:
+    LGR2 scores the reached state or the subgoal (see high_replay). ``subgoal_test_prob``:
+    HAC's subgoal-testing rate lambda. ``drift_every``: episodes between reward-drift
+    measurements (0: off).
+    """
+
+    k: int
+    rphi_on: str = "subgoal"
+    high_updates_ratio: float = 0.25
+    subgoal_test_prob: float = 0.3
+    drift_every: int = 25
+
+    PASSTHROUGH: ClassVar[tuple[str, ...]] = ("reward_params",)
+
+    @classmethod
+    def from_config(cls, cfg: Config, horizon_steps: int) -> HierOptions:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(cfg.extra) - names - set(cls.PASSTHROUGH))
+        if unknown:
+            raise ValueError(f"unknown hierarchy options in cfg.extra: {unknown}; known: {sorted(names)}")
+        values = {k: v for k, v in cfg.extra.items() if k in names}
+        values.setdefault("k", round(horizon_steps**0.5))
+        opts = cls(**values)
+        if not 1 <= opts.k <= horizon_steps:
+            raise ValueError(f"k={opts.k} must lie in 1..{horizon_steps} (the episode length)")
+        if opts.rphi_on not in SCORE_ON:
+            raise ValueError(f"rphi_on must be one of {SCORE_ON}, got {opts.rphi_on!r}")
+        return opts
+
+
+class SubgoalSpace:
+    """The bounded achieved-goal box; the higher level outputs only its free (low < high) coordinates."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray) -> None:
+        self.low, self.high = np.asarray(low, np.float64), np.asarray(high, np.float64)
+        if self.low.shape != self.high.shape or np.any(self.high < self.low):
+            raise ValueError(f"bad subgoal bounds {self.low} .. {self.high}")
+        self.free = self.high > self.low
+        if not self.free.any():
+            raise ValueError("the subgoal space has no free coordinate")
+
+    @classmethod
+    def of(cls, env: gym.Env) -> SubgoalSpace:
+        u = env.unwrapped
+        return cls(u.subgoal_low, u.subgoal_high)
+
+    @property
+    def action_low(self) -> np.ndarray:
+        return self.low[self.free]
+
+    @property
+    def action_high(self) -> np.ndarray:
+        return self.high[self.free]
+
+    def subgoal(self, action: np.ndarray) -> np.ndarray:
+        """Higher-level actions (..., n_free) -> full subgoals (..., goal_dim), clipped to the box."""
+        full = np.broadcast_to(self.low, (*action.shape[:-1], self.low.shape[0])).copy()
+        full[..., self.free] = action
+        return np.clip(full, self.low, self.high)
+
+    def action(self, subgoal: np.ndarray) -> np.ndarray:
+        """Achieved goals -> the higher-level action that asks for them (HAC's hindsight action)."""
+        return np.clip(subgoal, self.low, self.high)[..., self.free]
+
+
+class HighLevelSAC(SACAgent):
+    """SAC with a per-sample discount (HAC's penalty rows do not bootstrap) and a reward floor.
+
+    ``reward_low`` is the most negative reward of one higher-level step (-k for summed
+    lower rewards, -1 for sparse r_phi): TD targets are clipped to [reward_low / (1 - gamma), 0];
+    None leaves them unclipped below.
+    """
+
+    def __init__(self, obs_dim, goal_dim, act_dim, cfg: Config, low, high, reward_low: float | None) -> None:
+        super().__init__(obs_dim, goal_dim, act_dim, cfg, low, high)
+        self.target_low = -float("inf") if reward_low is None else reward_low / (1.0 - cfg.gamma)
+        self._discount = torch.full((cfg.batch_size,), cfg.gamma)
+
+    def update(self, batch: Batch, demo: Batch | None = None) -> torch.Tensor:
+        self._discount = torch.from_numpy(self.cfg.gamma * batch.discount.astype(np.float32))
+        return super().update(batch, demo)
+
+    def _target_q(self, nx: torch.Tensor, reward: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            na, nlogp, _ = self.actor(nx)
+            tq = self.critic_target(nx, na).min(0).values.float() - alpha * nlogp.float()
+            y = reward + self._discount * tq
+            return y.clamp(self.target_low, 0.0) if self.cfg.clip_target else y
+
+
+def explore(
+    agent: SACAgent,
+    obs: np.ndarray,
+    goal: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    cfg: Config,
+    rng: np.random.Generator,
+    random_action: bool,
+) -> np.ndarray:
+    """Appendix A.1 exploration: uniform with probability random_eps, else the SAC sample plus noise."""
+    if random_action or rng.random() < cfg.random_eps:
+        return rng.uniform(low, high)
+    a = agent.act(obs[None], goal[None])[0]
+    if cfg.noise_eps > 0:
+        a = a + cfg.noise_eps * (high - low) / 2 * rng.standard_normal(a.shape[0])
+    return np.clip(a, low, high)
+
+
+@dataclass
+class HierEpisode:
+    """One two-level episode: per-tick arrays (L+1 or L rows) and per-segment ones (n rows)."""
+
+    obs: np.ndarray  # (L+1, obs_dim)
+    ag: np.ndarray  # (L+1, goal_dim)
+    goal: np.ndarray  # (L, goal_dim) g*
+    subgoal: np.ndarray  # (L, goal_dim) the subgoal active at each tick
+    action: np.ndarray  # (L, act_dim)
+    env_reward: np.ndarray  # (L,)
+    high_action: np.ndarray  # (n, n_free)
+    tested: np.ndarray  # (n,) bool, HAC subgoal test (lower level acted without noise)
+    success: float
+    k: int
+
+    @property
+    def steps(self) -> int:
+        return self.action.shape[0]
+
+    @property
+    def starts(self) -> np.ndarray:
+        return np.arange(self.high_action.shape[0]) * self.k
+
+    @property
+    def ends(self) -> np.ndarray:
+        return np.minimum(self.starts + self.k, self.steps)
+
+    def segment_return(self) -> np.ndarray:
+        """Sum of the k environment rewards of each segment (HIER's higher-level reward)."""
+        return np.add.reduceat(self.env_reward, self.starts).astype(np.float32)
+
+    def subgoal_distance(self) -> np.ndarray:
+        """||subgoal_i - achieved goal at the segment's end||: the non-stationarity the paper plots."""
+        return np.linalg.norm(self.ag[self.ends] - self.subgoal[self.starts], axis=-1)
+
+
+class LowLevelPolicy:
+    """The lower level alone: ``act(obs)`` with ``obs["desired_goal"]`` = the current subgoal
+    (the ROS controller node's contract, docs/ros.md)."""
+
+    def __init__(self, low: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> None:
+        self.low = low
+
+    def reset(self) -> None:
+        """Stateless between ticks."""
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        return self.low(obs["observation"], obs["desired_goal"])
+
+
+class HierarchicalPolicy:
+    """The deterministic two-level controller: a subgoal every k ticks, a lower action every tick.
+
+    ``act(obs)`` (``desired_goal`` = g*) runs both levels, as evaluation needs; ``subgoal(obs)``
+    is the higher level alone (the ROS planner node calls it every k ticks) and ``low_level``
+    the lower level alone (for the ROS controller node, whose ``desired_goal`` is the subgoal).
+    """
+
+    def __init__(
+        self,
+        high: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        low: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        space: SubgoalSpace,
+        k: int,
+    ) -> None:
+        self.high, self.low, self.space, self.k = high, low, space, k
+        self.low_level = LowLevelPolicy(low)
+        self.t = 0
+        self.current_subgoal = space.low.copy()
+
+    def reset(self) -> None:
+        self.t = 0
+
+    def subgoal(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The higher level's subgoal (full achieved-goal coordinates, inside the bounds) for g*."""
+        return self.space.subgoal(self.high(obs["observation"], obs["desired_goal"]))
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        if self.t % self.k == 0:
+            self.current_subgoal = self.subgoal(obs)
+        self.t += 1
+        return self.low(obs["observation"], self.current_subgoal)
+
+    @classmethod
+    def from_folder(cls, folder: Path, meta: dict) -> HierarchicalPolicy:
+        """Load an exported two-level policy (see ``Hierarchical.metadata`` for the keys)."""
+        levels = {}
+        for name in ("high", "low"):
+            level = meta["levels"][name]
+            levels[name] = policy_io.FlatPolicy(level, policy_io.load_weights(folder, meta, level["weights"]))
+
+        def call(p: policy_io.FlatPolicy) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+            return lambda o, g: p.act({"observation": o, "desired_goal": g})
+
+        space = SubgoalSpace(np.asarray(meta["subgoal_low"]), np.asarray(meta["subgoal_high"]))
+        return cls(call(levels["high"]), call(levels["low"]), space, int(meta["k"]))
+
+
+policy_io.register_policy_kind(KIND, HierarchicalPolicy.from_folder)
+
+
+def _agent_call(agent: SACAgent) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    return lambda o, g: agent.act(o[None], g[None], deterministic=True)[0]
+
+
+class DriftProbe:
+    """Re-simulates one stored episode's segments under two lower policies and re-scores them.
+
+    The probe is the first episode collected with the learned policies; its MuJoCo state at
+    each segment start is saved, so a re-run from there replays the same physics with
+    another lower policy. Reset with the episode's seed restores everything a state does
+    not hold (maze walls, goal).
+    """
+
+    def __init__(self) -> None:
+        self.seed: int | None = None
+        self.states: np.ndarray | None = None
+        self.obs = self.subgoal = self.goal = None
+
+    @property
+    def ready(self) -> bool:
+        return self.seed is not None
+
+    def record(self, seed: int, states: np.ndarray, ep: HierEpisode) -> None:
+        self.seed, self.states = seed, states
+        self.obs, self.subgoal, self.goal = ep.obs[ep.starts], ep.subgoal[ep.starts], ep.goal[ep.starts]
+
+    def rerun(self, env: gym.Env, low: Callable[[np.ndarray, np.ndarray], np.ndarray], k: int):
+        """(achieved goal after k ticks, sum of the k env rewards) per probe segment."""
+        env.reset(seed=self.seed)
+        u = env.unwrapped
+        ends, returns = [], []
+        for state, obs, subgoal in zip(self.states, self.obs, self.subgoal, strict=True):
+            mujoco.mj_setState(u.model, u.data, state, _MJ_STATE)
+            mujoco.mj_forward(u.model, u.data)
+            o, total = {"observation": obs}, 0.0
+            for _ in range(k):
+                o, r, *_ = u.step(low(o["observation"], subgoal))
+                total += r
+            ends.append(o["achieved_goal"])
+            returns.append(total)
+        return np.asarray(ends, np.float32), np.asarray(returns, np.float32)
+
+    def state_dict(self) -> dict:
+        return {
+            "seed": self.seed,
+            "states": self.states,
+            "obs": self.obs,
+            "subgoal": self.subgoal,
+            "goal": self.goal,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.seed, self.states = state["seed"], state["states"]
+        self.obs, self.subgoal, self.goal = state["obs"], state["subgoal"], state["goal"]
+
+
+class Hierarchical(Algorithm):
+    """Two SAC levels; subclasses define the higher-level rows, their reward and how it is re-scored."""
+
+    kind: ClassVar[str] = KIND
+    rows_per_segment: ClassVar[int] = 1  # HAC: a hindsight-action row and maybe a penalty row
+    uses_subgoal_tests: ClassVar[bool] = False
+
+    def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
+        super().__init__(env, task, cfg, seed)
+        spaces = env.observation_space
+        self.obs_dim = spaces["observation"].shape[0]
+        self.goal_dim = spaces["desired_goal"].shape[0]
+        self.act_low = env.action_space.low.astype(np.float64)
+        self.act_high = env.action_space.high.astype(np.float64)
+        self.act_dim = self.act_low.shape[0]
+        self.horizon = horizon(env)
+        self.opts = HierOptions.from_config(cfg, self.horizon)
+        self.k = self.opts.k
+        self.space = SubgoalSpace.of(env)
+        self.rng = np.random.default_rng(seed)
+        self.low_reward = env_reward_fn(env)
+        self.low = SACAgent(self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high)
+        self.low_replay = EpisodeReplay(
+            cfg.buffer_size,
+            self.horizon,
+            self.obs_dim,
+            self.goal_dim,
+            self.act_dim,
+            self.low_reward,
+            cfg.relabel_k,
+        )
+        n_free = int(self.space.free.sum())
+        self.high = HighLevelSAC(
+            self.obs_dim,
+            self.goal_dim,
+            n_free,
+            cfg,
+            self.space.action_low,
+            self.space.action_high,
+            self.high_reward_low(),
+        )
+        self.high_replay = HighReplay(
+            self.low_replay.capacity,
+            self.horizon,
+            self.k,
+            self.rows_per_segment,
+            self.obs_dim,
+            self.goal_dim,
+            n_free,
+            *self.high_reward(),
+        )
+        self.demos: EpisodeReplay | None = None
+        self.demo_episodes: list[Episode] = []
+        if cfg.demo_episodes > 0:
+            self.demo_episodes = collect_demonstrations(env, cfg.demo_episodes, seed)
+            lower = [self.subgoal_demo(d) for d in self.demo_episodes]
+            self.demos = demo_buffer(lower, self.horizon, self.low_reward, cfg.relabel_k)
+            self.low.update_normalizers(*demo_arrays(lower))
+        self.probe = DriftProbe()
+        self.drift_reference: SACAgent | None = None
+        self.learned_episodes = 0
+
+    # ---- what the subclasses choose ---------------------------------------------------------------
+    @abstractmethod
+    def high_reward(self) -> tuple[RewardFn | None, str, int]:
+        """(reward_fn or None for the stored reward, score_on, relabel_k) for the higher-level replay."""
+
+    @abstractmethod
+    def high_reward_low(self) -> float | None:
+        """The most negative reward of one higher-level step (for the TD-target clip)."""
+
+    @abstractmethod
+    def segment_reward(
+        self, reached: np.ndarray, subgoal: np.ndarray, goal: np.ndarray, env_return: np.ndarray
+    ) -> np.ndarray:
+        """The higher-level reward this method gives a segment, for the drift measurement."""
+
+    def high_rows(self, ep: HierEpisode) -> HighRows:
+        """One row per segment: (s_t, g*, g_t, sum of the k lower rewards, s_{t+k})."""
+        s, e = ep.starts, ep.ends
+        n = s.shape[0]
+        return HighRows(
+            segment=np.arange(n),
+            obs=ep.obs[s],
+            next_obs=ep.obs[e],
+            goal=ep.goal[s],
+            action=ep.high_action,
+            subgoal=ep.subgoal[s],
+            reward=ep.segment_return(),
+            discount=np.ones(n, np.float32),
+            fixed=np.zeros(n, bool),
+        )
+
+    # ---- demonstrations ---------------------------------------------------------------------------
+    def subgoal_demo(self, demo: Episode) -> Episode:
+        """A demonstration for the lower level: its goal at tick t is the achieved goal at the end of
+        t's segment, the subgoal a perfect higher level would have set."""
+        t = np.arange(demo.steps)
+        end = np.minimum((t // self.k + 1) * self.k, demo.steps)
+        return dataclasses.replace(demo, goal=demo.ag[end].copy())
+
+    # ---- acting -----------------------------------------------------------------------------------
+    def run_episode(
+        self, env: gym.Env, seed: int, random_actions: bool, snapshot: bool = False
+    ) -> tuple[HierEpisode, np.ndarray | None]:
+        """Exploration episode; with ``snapshot`` also the MuJoCo state at each segment start."""
+        obs, _ = env.reset(seed=seed)
+        cfg, space, u = self.cfg, self.space, env.unwrapped
+        tick: dict[str, list] = {
+            "obs": [obs["observation"]],
+            "ag": [obs["achieved_goal"]],
+            "goal": [],
+            "subgoal": [],
+            "action": [],
+            "env_reward": [],
+        }
+        high_actions, tested, states = [], [], []
+        info: dict = {}
+        t, subgoal, test = 0, space.low, False
+        while True:
+            if t % self.k == 0:
+                ha = explore(
+                    self.high,
+                    obs["observation"],
+                    obs["desired_goal"],
+                    space.action_low,
+                    space.action_high,
+                    cfg,
+                    self.rng,
+                    random_actions,
+                )
+                subgoal = space.subgoal(ha)
+                test = self.uses_subgoal_tests and not random_actions
+                test = test and self.rng.random() < self.opts.subgoal_test_prob
+                high_actions.append(ha)
+                tested.append(test)
+                if snapshot:
+                    state = np.empty(mujoco.mj_stateSize(u.model, _MJ_STATE))
+                    mujoco.mj_getState(u.model, u.data, state, _MJ_STATE)
+                    states.append(state)
+            if test:  # HAC's subgoal test: the lower level acts without exploration noise
+                action = self.low.act(obs["observation"][None], subgoal[None], deterministic=True)[0]
+            else:
+                action = explore(
+                    self.low,
+                    obs["observation"],
+                    subgoal,
+                    self.act_low,
+                    self.act_high,
+                    cfg,
+                    self.rng,
+                    random_actions,
+                )
+            tick["goal"].append(obs["desired_goal"])
+            tick["subgoal"].append(subgoal)
+            obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
+            tick["obs"].append(obs["observation"])
+            tick["ag"].append(obs["achieved_goal"])
+            tick["action"].append(action)
+            tick["env_reward"].append(reward)
+            t += 1
+            if terminated or truncated:
+                break
+        ep = HierEpisode(
+            **{name: np.asarray(v, np.float32) for name, v in tick.items()},
+            high_action=np.asarray(high_actions, np.float32),
+            tested=np.asarray(tested, bool),
+            success=float(info.get("is_success", 0.0)),
+            k=self.k,
+        )
+        return ep, (np.asarray(states) if snapshot else None)
+
+    def collect_episode(self, env: gym.Env, seed: int, random_actions: bool) -> dict[str, float]:
+        record = not random_actions and not self.probe.ready and self.opts.drift_every > 0
+        ep, states = self.run_episode(env, seed, random_actions, snapshot=record)
+        if record:
+            self.probe.record(seed, states, ep)
+        self.low_replay.add_episode(ep.obs, ep.ag, ep.subgoal, ep.action)
+        self.low.update_normalizers(ep.obs, np.concatenate([ep.subgoal, ep.ag]))
+        self.high_replay.add_episode(ep.ag, self.high_rows(ep))
+        self.high.update_normalizers(ep.obs[ep.starts], np.concatenate([ep.goal, ep.ag]))
+        stats = {
+            "steps": ep.steps,
+            "success": ep.success,
+            "return": float(ep.env_reward.sum()),
+            "subgoal_distance": float(ep.subgoal_distance().mean()),
+        }
+        if not random_actions:
+            self.learned_episodes += 1
+            if self.probe.ready and self.learned_episodes % max(self.opts.drift_every, 1) == 0:
+                stats["hi_reward_drift"] = self.measure_drift(env)
+        return stats
+
+    # ---- non-stationarity -------------------------------------------------------------------------
+    def probe_rewards(self, env: gym.Env, low: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+        """The probe segments' higher-level rewards with ``low(obs, subgoal) -> action`` as the lower
+        policy, re-simulated in ``env`` (the training env between two episodes: each reset is seeded)."""
+        reached, env_return = self.probe.rerun(env, low, self.k)
+        return self.segment_reward(reached, self.probe.subgoal, self.probe.goal, env_return)
+
+    def measure_drift(self, env: gym.Env) -> float:
+        """Mean |r(current lower policy) - r(lower policy at the previous measurement)| on the probe."""
+        now = self.probe_rewards(env, _agent_call(self.low))
+        ref = self.drift_reference
+        before = now if ref is None else self.probe_rewards(env, _agent_call(ref))
+        self.drift_reference = copy.deepcopy(self.low)
+        return float(np.abs(now - before).mean())
+
+    # ---- learning ---------------------------------------------------------------------------------
+    @property
+    def updates(self) -> int:
+        return self.low.updates
+
+    def update(self, n: int) -> dict[str, float]:
+        if n <= 0 or self.low_replay.size == 0:
+            return {}
+        m = max(1, round(n * self.opts.high_updates_ratio))
+        low_total, high_total = torch.zeros(len(METRICS)), torch.zeros(len(METRICS))
+        for _ in range(n):
+            demo = None if self.demos is None else self.demos.sample(self.cfg.demo_batch, self.rng)
+            low_total += self.low.update(self.low_replay.sample(self.cfg.batch_size, self.rng), demo)
+        for _ in range(m):
+            high_total += self.high.update(self.high_replay.sample(self.cfg.batch_size, self.rng))
+        out = {f"train/low_{k}": v for k, v in zip(METRICS, (low_total / n).tolist(), strict=True)}
+        out |= {f"train/high_{k}": v for k, v in zip(METRICS, (high_total / m).tolist(), strict=True)}
+        return out
+
+    def eval_policy(self) -> HierarchicalPolicy:
+        return HierarchicalPolicy(_agent_call(self.high), _agent_call(self.low), self.space, self.k)
+
+    # ---- state ------------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "low": self.low.state_dict(),
+            "high": self.high.state_dict(),
+            "low_replay": self.low_replay.state_dict(),
+            "high_replay": self.high_replay.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "probe": self.probe.state_dict(),
+            "drift_reference": None if self.drift_reference is None else self.drift_reference.state_dict(),
+            "learned_episodes": self.learned_episodes,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.low.load_state_dict(state["low"])
+        self.high.load_state_dict(state["high"])
+        self.low_replay.load_state_dict(state["low_replay"])
+        self.high_replay.load_state_dict(state["high_replay"])
+        self.rng.bit_generator.state = state["rng"]
+        self.probe.load_state_dict(state["probe"])
+        self.drift_reference = None
+        if state["drift_reference"] is not None:
+            self.drift_reference = copy.deepcopy(self.low)
+            self.drift_reference.load_state_dict(state["drift_reference"])
+        self.learned_episodes = int(state["learned_episodes"])
+
+    # ---- export -----------------------------------------------------------------------------------
+    def level_metadata(self, agent: SACAgent, weights: str) -> dict:
+        """One level in the flat policy format, so ``policy_io.FlatPolicy`` (and a ROS node) loads it."""
+        cfg = self.cfg
+        return {
+            "obs_dim": agent.obs_dim,
+            "goal_dim": agent.goal_dim,
+            "act_dim": agent.act_dim,
+            "network": {"hidden": cfg.hidden, "layers": cfg.layers, "activation": cfg.activation},
+            "normalizer": {
+                "obs_mean": agent.obs_norm.mean.tolist(),
+                "obs_std": agent.obs_norm.std.tolist(),
+                "goal_mean": agent.goal_norm.mean.tolist(),
+                "goal_std": agent.goal_norm.std.tolist(),
+                "clip": cfg.norm_clip,
+                "clip_obs": cfg.clip_obs,
+            },
+            "action_scale": agent.action_scale.tolist(),
+            "action_bias": agent.action_bias.tolist(),
+            "weights": weights,
+        }
+
+    def extra_metadata(self) -> dict:
+        return {}
+
+    def metadata(self, info: dict) -> dict:
+        u = self.env.unwrapped
+        return {
+            "task": self.task,
+            "algorithm": self.name,
+            "kind": self.kind,
+            "obs_dim": self.obs_dim,
+            "goal_dim": self.goal_dim,
+            "act_dim": self.act_dim,
+            "obs_layout": getattr(u, "obs_layout", {"observation": [0, self.obs_dim]}),
+            "goal_layout": getattr(u, "goal_layout", "achieved_goal"),
+            "distance_threshold": float(getattr(u, "distance_threshold", float("nan"))),
+            "k": self.k,
+            "horizon": self.horizon,
+            "subgoal_low": self.space.low.tolist(),
+            "subgoal_high": self.space.high.tolist(),
+            "subgoal_free": self.space.free.tolist(),
+            "levels": {
+                "high": self.level_metadata(self.high, "high_actor"),
+                "low": self.level_metadata(self.low, "low_actor"),
+            },
+            "demonstration": {
+                "episodes": len(self.demo_episodes),
+                "source": "lgr2_ros.envs.experts scripted expert",
+                "weights": "demonstration" if self.demo_episodes else None,
+            },
+            "options": dataclasses.asdict(self.opts),
+            "preset": self.cfg.preset,
+            "seed": self.seed,
+            **self.extra_metadata(),
+            **info,
+        }
+
+    def export(self, folder: Path, info: dict) -> Path:
+        weights = {"high_actor": self.high.actor.state_dict(), "low_actor": self.low.actor.state_dict()}
+        if self.demo_episodes:
+            d = self.demo_episodes[0]
+            weights["demonstration"] = {
+                name: torch.from_numpy(getattr(d, name)) for name in ("obs", "ag", "goal", "action")
+            }
+        return policy_io.write_policy_folder(folder, self.metadata(info), weights)

@@ -1,0 +1,170 @@
+"""Each hierarchy-issue algorithm trains end to end through the core trainer and exports a policy
+that loads without it; subgoals stay in their box; DAC's absorbing states and export fold."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from lgr2_ros.rl.config import make_config
+from lgr2_ros.rl.dac import DAC, with_absorbing
+from lgr2_ros.rl.evaluation import run_episode
+from lgr2_ros.rl.hier_bench import HIER_ALGORITHMS, easy_maze, register
+from lgr2_ros.rl.hierarchy import HierarchicalPolicy, SubgoalSpace
+from lgr2_ros.rl.lgr2 import LGR2
+from lgr2_ros.rl.policy_io import load_policy
+from lgr2_ros.rl.tasks import horizon, make_env
+from lgr2_ros.rl.trainer import Trainer
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """One torch thread, as the trainer uses: two collapse when the other core is busy (config.py)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+register()
+
+CASES = [
+    ("lgr2", "maze"),
+    ("lgr2_no_her", "pick_place"),
+    ("hier", "maze"),
+    ("hac", "pick_place"),
+    ("dac", "pick_place"),
+]
+
+
+def tiny(task: str, **kw):
+    h = horizon(make_env(task))
+    return make_config(
+        "cpu",
+        {
+            "hidden": 16,
+            "layers": 2,
+            "batch_size": 32,
+            "total_steps": 2 * h,
+            "warmup_steps": h,
+            "eval_every_steps": 10 * h,
+            "eval_episodes": 1,
+            "checkpoint_every_steps": 10 * h,
+            "episodes_per_cycle": 1,
+            "utd": 0.2,
+            **kw,
+        },
+    )
+
+
+@pytest.mark.parametrize(("algo", "task"), CASES)
+def test_trains_and_exports_a_loadable_policy(algo: str, task: str, tmp_path) -> None:
+    demo = 1 if task == "pick_place" else 0
+    trainer = Trainer(
+        task, algo, 0, tiny(task, demo_episodes=demo), tmp_path, progress=False, tensorboard=False
+    )
+    trainer.train()
+    assert trainer.algo.updates > 0
+    env = make_env(task)
+    policy = load_policy(tmp_path / "policy", env, task)
+    meta = json.loads((tmp_path / "policy" / "metadata.json").read_text())
+    assert meta["algorithm"] == algo
+    live = trainer.algo.eval_policy()
+    obs, _ = env.reset(seed=5)
+    policy.reset()
+    live.reset()
+    np.testing.assert_allclose(policy.act(obs), live.act(obs), atol=1e-5)
+    if algo != "dac":
+        # the ROS split: the planner's subgoal(obs), the controller's act on {desired_goal: subgoal}
+        sub = policy.subgoal(obs)
+        np.testing.assert_allclose(sub, policy.current_subgoal)
+        low_obs = {**obs, "desired_goal": sub}
+        np.testing.assert_allclose(policy.low_level.act(low_obs), live.act(obs), atol=1e-5)
+        assert meta["kind"] == "hierarchical" and meta["k"] == round(horizon(env) ** 0.5)
+        assert set(meta["levels"]) == {"high", "low"}
+        assert meta["levels"]["high"]["act_dim"] == int(np.sum(meta["subgoal_free"]))
+    assert run_episode(env, policy, seed=1)["steps"] == horizon(env)
+
+
+def test_registry_lists_every_algorithm() -> None:
+    from lgr2_ros.rl.algorithm import ALGORITHMS, algorithm_class
+
+    assert set(HIER_ALGORITHMS) <= set(ALGORITHMS)
+    assert algorithm_class("lgr2") is LGR2
+
+
+def test_subgoals_stay_inside_the_bounds() -> None:
+    space = SubgoalSpace(np.array([1.0, 0.5, 0.42]), np.array([1.5, 1.0, 0.42]))
+    assert space.free.tolist() == [True, True, False]
+    g = space.subgoal(np.array([[9.0, -9.0], [1.2, 0.7]]))
+    np.testing.assert_array_equal(g, [[1.5, 0.5, 0.42], [1.2, 0.7, 0.42]])
+    np.testing.assert_array_equal(space.action(g), g[:, :2])
+    env = easy_maze()
+    algo = LGR2(env, "maze", make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": 5}}), 0)
+    with torch.no_grad():
+        for p in algo.high.actor.parameters():
+            p.normal_(0, 3.0)  # saturate tanh: subgoals at the corners of the box
+    ep, _ = algo.run_episode(env, 0, random_actions=False)
+    low, high = env.unwrapped.subgoal_low, env.unwrapped.subgoal_high
+    assert np.all(ep.subgoal >= low - 1e-6) and np.all(ep.subgoal <= high + 1e-6)
+    policy: HierarchicalPolicy = algo.eval_policy()
+    obs, _ = env.reset(seed=1)
+    policy.reset()
+    seen = []
+    for _ in range(12):
+        obs, *_ = env.step(policy.act(obs))
+        seen.append(policy.current_subgoal.copy())
+    seen = np.asarray(seen)
+    assert np.all(seen >= low - 1e-6) and np.all(seen <= high + 1e-6)
+    assert len({tuple(s) for s in seen[:5]}) == 1  # held for k ticks
+
+
+def test_absorbing_states() -> None:
+    obs = np.arange(8, dtype=np.float32).reshape(4, 2)
+    s, s2 = with_absorbing(obs, terminated=False)
+    assert s.shape == (3, 3) and np.all(s[:, -1] == 0) and np.all(s2[:, -1] == 0)
+    s, s2 = with_absorbing(obs, terminated=True)
+    assert s.shape == (4, 3)
+    np.testing.assert_array_equal(s2[2], [0, 0, 1])  # the last real state leads to the absorbing state
+    np.testing.assert_array_equal(s[3], [0, 0, 1])
+    np.testing.assert_array_equal(s2[3], [0, 0, 1])  # which loops on itself
+
+
+def test_dac_discriminator_learns_to_separate_expert_from_random() -> None:
+    torch.manual_seed(0)
+    env = make_env("pick_place")
+    dac = DAC(env, "pick_place", make_config("cpu", {"hidden": 32, "layers": 2, "batch_size": 64}), 0)
+    dac.collect_episode(env, 1, random_actions=True)
+    for _ in range(150):
+        metrics = dac.discriminator_step(dac.replay.sample(64, dac.rng), dac.expert.sample(64, dac.rng))
+    assert metrics[2] > 0.8 and metrics[3] > 0.8  # expert and policy accuracies
+    assert (
+        dac.reward(dac.expert.sample(64, dac.rng)).mean() > dac.reward(dac.replay.sample(64, dac.rng)).mean()
+    )
+
+
+def test_resume_continues_bit_for_bit(tmp_path) -> None:
+    """A run stopped at a checkpoint and extended equals the straight run (replays, RNGs, drift probe)."""
+    cfg = tiny("reach", extra={"drift_every": 2})
+
+    def run(out, total: int) -> Trainer:
+        trainer = Trainer("reach", "lgr2", 0, cfg_with(cfg, total), out, progress=False, tensorboard=False)
+        trainer.train()
+        return trainer
+
+    straight = run(tmp_path / "a", 250)
+    run(tmp_path / "b", 150)
+    resumed = run(tmp_path / "b", 250)
+    for a, b in ((straight.algo.high, resumed.algo.high), (straight.algo.low, resumed.algo.low)):
+        for p, q in zip(a.actor.parameters(), b.actor.parameters(), strict=True):
+            assert torch.equal(p, q)
+    assert straight.algo.learned_episodes == resumed.algo.learned_episodes
+
+
+def cfg_with(cfg, total: int):
+    return make_config(
+        "cpu", {**{k: v for k, v in cfg.to_dict().items() if k != "preset"}, "total_steps": total}
+    )

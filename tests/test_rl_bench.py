@@ -1,0 +1,19 @@
+"""`lgr2 bench sac` prints one JSON object with the agreed fields (tiny run on reach)."""
+
+from __future__ import annotations
+
+import json
+
+from lgr2_ros.cli import main
+
+
+def test_bench_sac_reports_speed_and_flops(tmp_path, capsys) -> None:
+    out = tmp_path / "bench.json"
+    args = ["bench", "sac", "--task", "reach", "--rounds", "1", "--block-episodes", "1", "--updates", "5",
+            "--no-ablation", "--out", str(out)]
+    assert main(args) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for key in ("ours_steps_per_s", "sb3_steps_per_s", "ratio_vs_sb3", "updates_per_s", "gflops_per_s"):
+        assert isinstance(result[key], float) and result[key] > 0, key
+    assert 1.0 < result["update_gflop"] < 1.3
+    assert json.loads(out.read_text())["ratio_vs_sb3"] == result["ratio_vs_sb3"]

@@ -1,0 +1,99 @@
+"""The train / evaluate / plot commands end to end, and the L2R reward plug-in."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lgr2_ros.cli import main
+from lgr2_ros.rl.config import make_config
+from lgr2_ros.rl.tasks import make_env
+
+TINY = [
+    "--set",
+    "hidden=32",
+    "--set",
+    "layers=2",
+    "--set",
+    "batch_size=32",
+    "--set",
+    "warmup_steps=50",
+    "--set",
+    "eval_every_steps=100",
+    "--set",
+    "eval_episodes=2",
+    "--no-progress",
+    "--no-tensorboard",
+]
+
+
+def last_json(capsys) -> dict:
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_train_evaluate_plot(tmp_path: Path, capsys) -> None:
+    run = tmp_path / "runs" / "reach" / "sac" / "seed1"
+    exported = tmp_path / "policies" / "reach" / "sac"
+    assert (
+        main(
+            [
+                "train",
+                "--task",
+                "reach",
+                "--algo",
+                "sac",
+                "--seed",
+                "1",
+                "--steps",
+                "200",
+                "--out",
+                str(run),
+                "--export",
+                str(exported),
+                *TINY,
+            ]
+        )
+        == 0
+    )
+    trained = last_json(capsys)
+    assert trained["seed"] == 1 and trained["steps"] >= 200 and 0.0 <= trained["success_rate"] <= 1.0
+    assert (exported / "metadata.json").is_file() and (run / "checkpoint.pt").is_file()
+
+    assert main(["evaluate", "--policy", str(exported), "--episodes", "3", "--seed", "7"]) == 0
+    evaluated = last_json(capsys)
+    assert evaluated["episodes"] == 3 and 0.0 <= evaluated["success_rate"] <= 1.0
+
+    png = tmp_path / "success.png"
+    assert main(["plot", str(run), "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_evaluate_reports_a_broken_policy(tmp_path: Path, capsys) -> None:
+    assert main(["evaluate", "--policy", str(tmp_path), "--episodes", "1"]) == 2
+    assert "no metadata.json" in capsys.readouterr().err
+
+
+def test_l2r_learns_from_the_language_reward() -> None:
+    language = pytest.importorskip("lgr2_ros.language")
+    from lgr2_ros.rl.l2r import L2R
+
+    params = {
+        "task": "pick_place",
+        "goal": [1.3, 0.75, 0.6],
+        "tolerance": 0.05,
+        "distance_weight": 0.5,
+        "version": 1,
+    }
+    env = make_env("pick_place")
+    algo = L2R(env, "pick_place", make_config("cpu", {"hidden": 16, "extra": {"reward_params": params}}), 0)
+    r_phi = language.RewardParams.from_dict(params).validated().compile()
+    rng = np.random.default_rng(0)
+    ag, g = rng.uniform(0.4, 1.4, (64, 3)), rng.uniform(0.4, 1.4, (64, 3))
+    np.testing.assert_allclose(algo.reward_fn(ag, g), r_phi(ag, g))
+    # the shaped r_phi differs from the sparse task reward, so the plug-in is really in use
+    assert not np.allclose(algo.reward_fn(ag, g), env.unwrapped.compute_reward(ag, g, {}))
+    assert algo.replay.reward_fn is algo.reward_fn
+    assert algo.metadata({})["reward_params"]["distance_weight"] == 0.5

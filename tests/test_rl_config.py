@@ -1,0 +1,43 @@
+"""Presets and YAML overrides: the paper preset is appendix A.1; unknown keys are errors."""
+
+from __future__ import annotations
+
+import pytest
+
+from lgr2_ros.rl import algorithm
+from lgr2_ros.rl.algorithm import algorithm_class, register_algorithm
+from lgr2_ros.rl.config import load_config, make_config, save_config
+
+
+def test_paper_preset_is_appendix_a1() -> None:
+    cfg = make_config("paper")
+    assert (cfg.hidden, cfg.layers, cfg.activation) == (512, 3, "tanh")
+    assert (cfg.actor_lr, cfg.critic_lr, cfg.batch_size, cfg.buffer_size) == (1e-3, 1e-3, 1024, 10_000_000)
+    assert (cfg.polyak, cfg.alpha, cfg.learn_alpha) == (0.8, 0.05, False)
+    assert (cfg.random_eps, cfg.noise_eps, cfg.clip_obs) == (0.2, 0.05, 200)
+    assert (cfg.norm_eps, cfg.norm_clip) == (0.01, 5)
+    assert (cfg.relabel_k, cfg.updates_per_cycle, cfg.episodes_per_cycle) == (4, 10, 1)
+
+
+def test_yaml_round_trip_and_overrides(tmp_path) -> None:
+    path = tmp_path / "c.yaml"
+    save_config(make_config("cpu", {"hidden": 64, "extra": {"k": 7}}), path)
+    cfg = load_config(path)
+    assert cfg.preset == "cpu" and cfg.hidden == 64 and cfg.extra == {"k": 7}
+    path.write_text("preset: paper\nbatch_size: 128\n")
+    cfg = load_config(path)
+    assert cfg.hidden == 512 and cfg.batch_size == 128
+    path.write_text("hiden: 3\n")
+    with pytest.raises(ValueError, match="hiden"):
+        load_config(path)
+    with pytest.raises(ValueError, match="preset"):
+        make_config("gpu")
+
+
+def test_algorithm_registry_is_open(monkeypatch) -> None:
+    monkeypatch.setattr(algorithm, "ALGORITHMS", dict(algorithm.ALGORITHMS))
+    assert algorithm_class("sac").name == "sac" and algorithm_class("l2r").name == "l2r"
+    register_algorithm("flat_again", "lgr2_ros.rl.sac_her:SACHER")
+    assert algorithm_class("flat_again").name == "sac"
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        algorithm_class("dac_not_yet")

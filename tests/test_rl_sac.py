@@ -1,0 +1,131 @@
+"""SAC pieces: fused twin critics, tanh-Gaussian log-probs, polyak targets, loss routing, FLOP count."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch import distributions
+
+from lgr2_ros.rl.config import make_config
+from lgr2_ros.rl.networks import EnsembleCritic, TanhGaussianActor
+from lgr2_ros.rl.replay import Batch
+from lgr2_ros.rl.sac import METRICS, SACAgent, update_flops
+
+OBS, G, A, B = 6, 3, 2, 32
+# One intra-op thread, as the trainer uses: two threads stall when the other core is busy.
+torch.set_num_threads(1)
+
+
+def small_cfg(**kw):
+    return make_config("cpu", {"hidden": 16, "layers": 2, "batch_size": B, **kw})
+
+
+def batch(seed: int = 0, n: int = B) -> Batch:
+    rng = np.random.default_rng(seed)
+    f = np.float32
+    return Batch(
+        rng.normal(size=(n, OBS)).astype(f),
+        rng.normal(size=(n, G)).astype(f),
+        rng.uniform(-1, 1, (n, A)).astype(f),
+        -rng.integers(0, 2, n).astype(f),
+        rng.normal(size=(n, OBS)).astype(f),
+        np.zeros(n, int),
+        np.zeros(n, int),
+        np.zeros(n, int),
+    )
+
+
+def test_ensemble_members_are_independent_mlps() -> None:
+    torch.manual_seed(0)
+    critic = EnsembleCritic(5, 8, 2, n=2)
+    obs, act = torch.randn(4, 3), torch.randn(4, 2)
+    q = critic(obs, act)
+    assert q.shape == (2, 4)
+    x = torch.cat([obs, act], -1)
+    for i in range(2):
+        h = x
+        for layer in critic.layers[:-1]:
+            h = torch.relu(h @ layer.weight[i] + layer.bias[i])
+        last = critic.layers[-1]
+        torch.testing.assert_close(q[i], (h @ last.weight[i] + last.bias[i]).squeeze(-1))
+
+
+def test_tanh_gaussian_log_prob_matches_torch_distributions() -> None:
+    torch.manual_seed(1)
+    actor = TanhGaussianActor(4, 3, 16, 2)
+    obs = torch.randn(64, 4)
+    torch.manual_seed(2)
+    action, log_prob, _ = actor(obs)
+    mean, log_std = actor._features(obs)
+    dist = distributions.TransformedDistribution(
+        distributions.Independent(distributions.Normal(mean, log_std.exp()), 1),
+        [distributions.TanhTransform(cache_size=1)],
+    )
+    torch.manual_seed(2)
+    pre = mean + log_std.exp() * torch.randn_like(mean)
+    torch.testing.assert_close(action, torch.tanh(pre))
+    torch.testing.assert_close(log_prob, dist.log_prob(torch.tanh(pre)), atol=2e-3, rtol=1e-4)
+
+
+def test_polyak_update_is_the_convex_combination() -> None:
+    agent = SACAgent(OBS, G, A, small_cfg(polyak=0.9))
+    with torch.no_grad():
+        for p in agent.critic.parameters():
+            p.add_(1.0)
+    before = [p.clone() for p in agent.critic_target.parameters()]
+    agent.soft_update()
+    for old, new, online in zip(
+        before, agent.critic_target.parameters(), agent.critic.parameters(), strict=True
+    ):
+        torch.testing.assert_close(new, 0.9 * old + 0.1 * online)
+
+
+def test_actor_loss_sends_no_gradient_to_the_critic() -> None:
+    torch.manual_seed(0)
+    agent = SACAgent(OBS, G, A, small_cfg(bf16=False))
+    b = batch()
+    obs, goal, act, _, _ = agent._tensors(b, None)
+    x = agent._inputs(obs, goal)
+    q = agent.critic(x, act)
+    loss, *_ = agent._actor_loss(x, act, q, torch.tensor(0.1), 0)
+    loss.backward()
+    assert all(p.grad is None for p in agent.critic.parameters())
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.actor.parameters())
+
+
+@pytest.mark.parametrize("mode", ["fused", "sequential"])
+@pytest.mark.parametrize("bf16", [False, True])
+def test_updates_fit_a_fixed_batch(mode: str, bf16: bool) -> None:
+    torch.manual_seed(0)
+    # gamma 0: the TD target is the reward, so the critic loss must fall towards 0
+    agent = SACAgent(OBS, G, A, small_cfg(update_mode=mode, bf16=bf16, gamma=0.0))
+    b = batch()
+    first = agent.update(b)
+    for _ in range(150):
+        last = agent.update(b)
+    assert first.shape == (len(METRICS),) and torch.isfinite(last).all()
+    assert last[0] < 0.2 * first[0]  # critic loss
+    assert agent.updates == 151
+
+
+def test_bc_term_with_q_filter_is_reported() -> None:
+    torch.manual_seed(0)
+    agent = SACAgent(OBS, G, A, small_cfg(bc_weight=1.0))
+    m = agent.update(batch(0), batch(1, n=8))
+    bc_loss, bc_fraction = m[METRICS.index("bc_loss")], m[METRICS.index("bc_fraction")]
+    assert bc_loss >= 0 and 0 <= bc_fraction <= 1
+
+
+def test_update_flops_counts_matmuls() -> None:
+    # one hidden layer, batch 1, counted by hand
+    hidden, layers, batch_size = 4, 1, 1
+    in_dim, act = OBS + G, A
+    actor = in_dim * hidden + hidden * 2 * act
+    critic = 2 * ((in_dim + act) * hidden + hidden * 1)
+    actor_tail, critic_tail = hidden * 2 * act, 2 * hidden
+    fwd = 2 * actor + 3 * critic
+    bwd = (actor + actor_tail) + (critic + critic_tail) + critic
+    assert update_flops(OBS, G, A, hidden, layers, batch_size) == 2 * (fwd + bwd)
+    # the shipped configuration: ~1.1 GFLOP per update
+    assert 1.0e9 < update_flops(20, 3, 4, 256, 3, 256) < 1.3e9

@@ -1,0 +1,127 @@
+"""Trainer: exact resume after a kill, metrics files, export / load of policies with clear errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from lgr2_ros.rl.config import load_config, make_config
+from lgr2_ros.rl.policy_io import PolicyLoadError, load_policy
+from lgr2_ros.rl.tasks import make_env
+from lgr2_ros.rl.trainer import CHECKPOINT, Trainer
+
+
+def tiny(total: int, **kw):
+    return make_config(
+        "cpu",
+        {
+            "hidden": 32,
+            "layers": 2,
+            "batch_size": 32,
+            "total_steps": total,
+            "warmup_steps": 100,
+            "eval_every_steps": 100,
+            "eval_episodes": 2,
+            "checkpoint_every_steps": 100,
+            "episodes_per_cycle": 1,
+            **kw,
+        },
+    )
+
+
+def params(trainer: Trainer) -> list[torch.Tensor]:
+    agent = trainer.algo.agent
+    return [
+        p.detach().clone() for m in (agent.actor, agent.critic, agent.critic_target) for p in m.parameters()
+    ]
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory) -> tuple[Trainer, Path]:
+    out = tmp_path_factory.mktemp("straight")
+    trainer = Trainer("reach", "sac", 3, tiny(300), out, progress=False, tensorboard=False)
+    trainer.train()
+    return trainer, out
+
+
+def test_resume_continues_bit_for_bit(straight, tmp_path: Path) -> None:
+    full, full_out = straight
+    # killed mid-run (after the checkpoint at 200 steps, before the evaluation at 300) ...
+    killed = Trainer("reach", "sac", 3, tiny(300), tmp_path, progress=False, tensorboard=False)
+    cycle, counters = killed.cycle, killed.counters
+
+    def dying_cycle() -> int:
+        steps = cycle()
+        if counters["steps"] >= 250:
+            raise KeyboardInterrupt
+        return steps
+
+    killed.cycle = dying_cycle
+    with pytest.raises(KeyboardInterrupt):
+        killed.train()
+    # ... and resumed by a fresh trainer from the last checkpoint
+    resumed = Trainer("reach", "sac", 3, tiny(300), tmp_path, progress=False, tensorboard=False)
+    assert resumed.counters["steps"] == 200
+    resumed.train()
+    for a, b in zip(params(full), params(resumed), strict=True):
+        assert torch.equal(a, b)
+    assert resumed.algo.replay.transitions == full.algo.replay.transitions
+    a_rows = (full_out / "metrics.csv").read_text().splitlines()
+    b_rows = (tmp_path / "metrics.csv").read_text().splitlines()
+    assert len(a_rows) == len(b_rows)
+    col = a_rows[0].split(",").index("eval/final_distance")
+    assert [r.split(",")[col] for r in a_rows[1:]] == [r.split(",")[col] for r in b_rows[1:]]
+
+
+def test_resume_refuses_a_different_run(straight, tmp_path: Path) -> None:
+    _, out = straight
+    shutil.copy(out / CHECKPOINT, tmp_path / CHECKPOINT)
+    with pytest.raises(ValueError, match="seed"):
+        Trainer("reach", "sac", 4, tiny(300), tmp_path, progress=False, tensorboard=False)
+    with pytest.raises(ValueError, match="hidden"):
+        Trainer("reach", "sac", 3, tiny(300, hidden=64), tmp_path, progress=False, tensorboard=False)
+
+
+def test_run_folder_has_config_and_metrics(straight) -> None:
+    _, out = straight
+    cfg = load_config(out / "config.yaml")
+    assert cfg.total_steps == 300 and cfg.hidden == 32
+    header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
+    for col in ("step", "eval/success_rate", "train/critic_loss", "train/alpha", "steps_per_s"):
+        assert col in header
+
+
+def test_exported_policy_acts_like_the_agent(straight) -> None:
+    trainer, out = straight
+    env = make_env("reach")
+    policy = load_policy(out / "policy", env=env, task="reach")
+    meta = json.loads((out / "policy" / "metadata.json").read_text())
+    assert meta["task"] == "reach" and meta["algorithm"] == "sac" and meta["training_steps"] == 300
+    assert meta["k"] == 1 and len(meta["normalizer"]["obs_mean"]) == meta["obs_dim"]
+    obs, _ = env.reset(seed=5)
+    expected = trainer.algo.eval_policy().act(obs)
+    np.testing.assert_allclose(policy.act(obs), expected, atol=1e-6)
+
+
+def test_policy_loading_fails_clearly(straight, tmp_path: Path) -> None:
+    _, out = straight
+    folder = tmp_path / "policy"
+    shutil.copytree(out / "policy", folder)
+    with pytest.raises(PolicyLoadError, match="trained for task 'reach'"):
+        load_policy(folder, task="pick_place")
+    with pytest.raises(PolicyLoadError, match="obs_dim"):
+        load_policy(folder, env=make_env("FetchReach-v4"))
+    weights = folder / "actor.pt"
+    weights.write_bytes(weights.read_bytes()[:-10])
+    with pytest.raises(PolicyLoadError, match="checksum"):
+        load_policy(folder)
+    (folder / "metadata.json").write_text("{not json")
+    with pytest.raises(PolicyLoadError, match="corrupt metadata"):
+        load_policy(folder)
+    with pytest.raises(PolicyLoadError, match=r"no metadata\.json"):
+        load_policy(tmp_path / "nowhere")

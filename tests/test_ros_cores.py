@@ -1,0 +1,127 @@
+"""The pure cores behind the nodes (no ROS): limits, watchdog, ticks, observations, planner, perception."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lgr2_ros.control.limits import CommandLimiter, LimitConfig, Watchdog
+from lgr2_ros.graph.bridge import LockstepGate, SimBridgeCore
+from lgr2_ros.graph.planner import PlannerCore
+from lgr2_ros.graph.policies import PassThroughPlanner
+from lgr2_ros.graph.state import ObservationBuilder, TickAssembler
+
+
+def test_limiter_bounds_speed_and_acceleration_for_any_input() -> None:
+    cfg = LimitConfig(max_speed=0.4, max_accel=6.0)
+    lim = CommandLimiter(cfg)
+    rng = np.random.default_rng(0)
+    prev = np.zeros(3)
+    for _ in range(500):
+        a = rng.normal(0, 30, 4)
+        if rng.random() < 0.05:
+            a[rng.integers(4)] = rng.choice([np.nan, np.inf, -np.inf])
+        out, reasons = lim.limit(a)
+        v = out[:3] * cfg.action_scale / cfg.dt
+        assert np.all(np.isfinite(out)) and abs(out[3]) <= 1.0
+        assert np.linalg.norm(v) <= cfg.max_speed + 1e-9
+        if "nan" in reasons:
+            assert np.all(v == 0)  # a stop is immediate
+        else:
+            assert np.linalg.norm(v - prev) <= cfg.max_accel * cfg.dt + 1e-9
+        prev = v
+
+
+def test_limiter_passes_small_commands_unchanged_and_stop_holds_the_gripper() -> None:
+    lim = CommandLimiter()
+    out, reasons = lim.limit(np.array([0.1, 0.0, -0.1, -1.0]))
+    assert reasons == [] and np.allclose(out, [0.1, 0.0, -0.1, -1.0])
+    assert lim.stop().tolist() == [0.0, 0.0, 0.0, -1.0]
+    with pytest.raises(ValueError, match="max_speed"):
+        LimitConfig(max_speed=0.0)
+
+
+def test_watchdog_reports_stale_and_never_seen_inputs() -> None:
+    w = Watchdog({"state": 0.1, "subgoal": 0.1})
+    assert w.stale(0.0) == ["state", "subgoal"]
+    w.feed("state", 1.0)
+    w.feed("subgoal", 1.0)
+    assert w.stale(1.09) == []
+    assert w.stale(1.11) == ["state", "subgoal"]
+    assert Watchdog({"state": 0.0}).stale(5.0) == []
+
+
+def test_tick_assembler_pairs_by_stamp_in_any_order_and_drops_old_ticks() -> None:
+    a = TickAssembler(("ee", "object"))
+    assert a.add("object", 2, (np.ones(3), np.array([0, 0, 0, 1.0]))) is None
+    assert a.add("ee", 1, np.zeros(3)) is None  # half of tick 1
+    s = a.add("ee", 2, np.zeros(3))
+    assert s is not None and s.stamp_ns == 2 and s.object_pos.tolist() == [1, 1, 1]
+    assert a.add("object", 1, (np.ones(3), np.array([0, 0, 0, 1.0]))) is None  # older than the last tick
+
+
+def test_observation_builder_reproduces_the_environment_layout() -> None:
+    for task in ("pick_place", "bin", "maze"):
+        bridge = SimBridgeCore(task, width=32, height=24)
+        ep = bridge.reset(2)
+        from lgr2_ros.envs.maze_layout import MazeLayout
+
+        b = ObservationBuilder(task, MazeLayout.from_dict(ep["layout"]) if "layout" in ep else None)
+        for _ in range(5):
+            bridge.step(np.array([0.3, -0.2, 0.1, -1.0]))
+            obs = b.build(bridge.snapshot(), bridge.env.goal)
+        ref = bridge.env._get_obs()
+        pos = slice(0, 11) if task != "maze" else slice(None)
+        np.testing.assert_allclose(obs["observation"][pos], ref["observation"][pos], atol=1e-9)
+        if task != "maze":  # velocities are finite differences of poses (as on hardware), not qvel
+            vel = obs["observation"][11:20]
+            assert np.all(np.isfinite(vel)) and np.sign(vel[6:9]).tolist() == [1.0, -1.0, 1.0]
+        np.testing.assert_array_equal(obs["achieved_goal"], ref["achieved_goal"])
+        bridge.close()
+
+
+def test_fixed_velocity_replaces_every_velocity_entry() -> None:
+    bridge = SimBridgeCore("pick_place", width=32, height=24)
+    bridge.reset(0)
+    obs = ObservationBuilder("pick_place", fixed_velocity=0.01).build(bridge.snapshot(), np.zeros(3))
+    assert obs["observation"][11:20].tolist() == [0.01] * 9
+    bridge.close()
+
+
+def test_planner_emits_nothing_without_goal_and_a_new_subgoal_every_k_ticks() -> None:
+    bridge = SimBridgeCore("reach", width=32, height=24)
+    bridge.reset(0)
+    p = PlannerCore("reach", 3, PassThroughPlanner(), ObservationBuilder("reach"))
+    assert p.on_tick(bridge.snapshot()) is None
+    p.set_goal(np.array([1.3, 0.8, 0.5]), 0.05)
+    news = []
+    for _ in range(7):
+        bridge.step(np.zeros(4))
+        news.append(p.on_tick(bridge.snapshot()).new)
+    assert news == [True, False, False, True, False, False, True]
+    again = p.on_tick(bridge.snapshot())  # the same tick re-sent: the same answer, no new count
+    assert not again.new
+    bridge.close()
+
+
+def test_lockstep_gate_takes_one_command_per_tick() -> None:
+    g = LockstepGate()
+    g.publish(40)
+    assert not g.accept(80) and g.accept(40) and not g.accept(40)
+
+
+def test_perception_error_against_ground_truth_in_sim() -> None:
+    from lgr2_ros.perception import PerceptionCore
+
+    bridge = SimBridgeCore("bin", width=320, height=240)
+    core = PerceptionCore()
+    block_err, bin_err = [], []
+    for seed in range(8):
+        bridge.reset(seed)
+        rgb, depth, info = bridge.render()
+        found = core.detect(rgb, depth, info.k, *bridge.camera_pose())
+        block_err.append(np.linalg.norm(found["object"].position - bridge.env.block_pos))
+        bin_err.append(np.linalg.norm(found["bin"].position - bridge.env.bin_pos))
+    bridge.close()
+    assert np.median(block_err) < 0.008 and max(block_err) < 0.02
+    assert np.median(bin_err) < 0.004 and max(bin_err) < 0.01

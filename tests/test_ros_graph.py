@@ -1,0 +1,321 @@
+"""The graph through real DDS between real processes: episodes, limits, watchdog, rejection, SIGINT."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from ros_helpers import ROOT, Probe, Processes, node_cmd, statuses, wait_for
+
+from lgr2_msgs_py import convert, data, names
+
+
+@pytest.fixture(scope="module")
+def probe():
+    p = Probe()
+    yield p
+    p.close()
+
+
+@pytest.fixture()
+def procs(tmp_path):
+    ps = Processes(tmp_path)
+    yield ps
+    ps.stop_all()
+
+
+def _bringup(tmp_path, *extra: str, timeout: float = 90) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "lgr2_ros.cli", "bringup", *extra, "--log-dir", str(tmp_path / "logs")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def test_lockstep_episode_reaches_the_goal_and_the_bag_replays_the_summary(tmp_path) -> None:
+    from lgr2_ros.bagio.report import read_bag
+
+    bag = tmp_path / "bag"
+    r = _bringup(
+        tmp_path,
+        "--task",
+        "pick_place",
+        "--mode",
+        "lockstep",
+        "--evaluate",
+        "2",
+        "--bag",
+        str(bag),
+        "--seed",
+        "3",
+    )
+    assert r.returncode == 0, r.stderr + "".join(p.read_text() for p in (tmp_path / "logs").glob("*.log"))
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["success_rate"] == 1.0 and summary["episodes"] == 2
+    contents = read_bag(bag)
+    assert contents.summary["success_rate"] == summary["success_rate"]
+    for key in ("time_to_success_s", "path_length_m", "command_jerk_rms"):
+        assert math.isclose(contents.summary[key], summary[key], rel_tol=1e-9), key
+    assert contents.qos[names.REWARD_PARAMS] == ["transient_local"]
+    assert contents.qos[names.GOAL] == ["transient_local"]
+    assert contents.qos[names.EE_POSE] == ["volatile"]
+    assert contents.counts[names.GRIPPER_CMD] > 0 and contents.counts[names.CLOCK] > 0
+
+
+def test_lockstep_is_deterministic(tmp_path) -> None:
+    runs = []
+    for i in range(2):
+        r = _bringup(
+            tmp_path / str(i), "--task", "maze", "--mode", "lockstep", "--evaluate", "2", "--seed", "5"
+        )
+        assert r.returncode == 0, r.stderr
+        runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    assert runs[0]["success_rate"] == 1.0
+    assert runs[0]["path_length_m"] == runs[1]["path_length_m"]
+    assert runs[0]["time_to_success_s"] == runs[1]["time_to_success_s"]
+
+
+def _adversarial_policy(folder) -> None:
+    """A real exported flat policy whose outputs are 40x the action range (a broken export)."""
+    import torch
+
+    from lgr2_ros.rl.networks import TanhGaussianActor
+    from lgr2_ros.rl.policy_io import write_policy_folder
+
+    torch.manual_seed(0)
+    actor = TanhGaussianActor(20 + 3, 4, 16, 2)
+    meta = {
+        "task": "pick_place",
+        "algorithm": "adversarial",
+        "kind": "flat",
+        "obs_dim": 20,
+        "goal_dim": 3,
+        "act_dim": 4,
+        "network": {"hidden": 16, "layers": 2, "activation": "relu"},
+        "normalizer": {
+            "obs_mean": [0.0] * 20,
+            "obs_std": [0.01] * 20,
+            "goal_mean": [0.0] * 3,
+            "goal_std": [0.01] * 3,
+            "clip": 5.0,
+            "clip_obs": 200.0,
+        },
+        "action_scale": [40.0] * 4,
+        "action_bias": [0.0] * 4,
+    }
+    write_policy_folder(folder, meta, {"actor": actor.state_dict()})
+
+
+def _publish_tick(pubs, stamp: int, ee, block, subgoal) -> None:
+    pubs["fingers"].publish(convert.gripper_state_to_msg(data.GripperState(stamp, np.array([0.02, 0.02]))))
+    pubs["object"].publish(convert.pose_to_msg(data.Pose(stamp, np.asarray(block, float))))
+    pubs["ee"].publish(convert.pose_to_msg(data.Pose(stamp, np.asarray(ee, float))))
+    pubs["subgoal"].publish(convert.point_to_msg(data.Point(stamp, np.asarray(subgoal, float))))
+
+
+def _state_pubs(probe):
+    from geometry_msgs.msg import PointStamped, PoseStamped
+    from sensor_msgs.msg import JointState
+
+    return {
+        "ee": probe.publisher(names.EE_POSE, PoseStamped),
+        "object": probe.publisher(names.OBJECT_POSE, PoseStamped),
+        "fingers": probe.publisher(names.GRIPPER_STATE, JointState),
+        "subgoal": probe.publisher(names.SUBGOAL, PointStamped),
+    }
+
+
+def _commands(probe) -> list[tuple[float, data.Command]]:
+    return [(t, convert.command_from_msg(m)) for t, m in probe.messages(names.GRIPPER_CMD)]
+
+
+def test_clamp_holds_under_adversarial_policy_outputs(tmp_path, probe, procs) -> None:
+    from sensor_msgs.msg import JointState
+
+    _adversarial_policy(tmp_path / "policy")
+    probe.listen(names.GRIPPER_CMD, JointState)
+    probe.listen(names.STATUS, convert.DiagnosticArray)
+    max_speed, max_accel = 0.3, 5.0
+    procs.node(
+        "controller",
+        task="pick_place",
+        policy=str(tmp_path / "policy"),
+        max_speed=max_speed,
+        max_accel=max_accel,
+        watchdog_timeout=0.0,
+    )
+    pubs = _state_pubs(probe)
+    wait_for(lambda: pubs["ee"].get_subscription_count() > 0, 30, "the controller")
+    rng = np.random.default_rng(1)
+    stamps = []
+    for i in range(60):
+        stamp = 1_000_000_000 + i * 40_000_000
+        stamps.append(stamp)
+        ee = rng.uniform([1.05, 0.4, 0.42], [1.55, 1.1, 0.66])
+        _publish_tick(
+            pubs,
+            stamp,
+            ee,
+            rng.uniform([1.05, 0.4, 0.42], [1.55, 1.1, 0.45]),
+            rng.uniform([1.05, 0.4, 0.42], [1.55, 1.1, 0.66]),
+        )
+        time.sleep(0.01)
+    # and a NaN state: zero motion
+    nan_stamp = stamps[-1] + 40_000_000
+    _publish_tick(pubs, nan_stamp, [math.nan, 0.7, 0.5], [1.3, 0.7, 0.42], [1.3, 0.7, 0.5])
+    wait_for(lambda: any(c.stamp_ns == nan_stamp for _, c in _commands(probe)), 20, "all commands")
+    cmds = sorted((c for _, c in _commands(probe) if c.stamp_ns in set(stamps)), key=lambda c: c.stamp_ns)
+    assert len(cmds) >= 50
+    v = np.array([c.action[:3] for c in cmds]) * 0.05 / 0.04
+    assert np.all(np.linalg.norm(v, axis=1) <= max_speed + 1e-9)
+    assert np.all(np.linalg.norm(np.diff(v, axis=0), axis=1) <= max_accel * 0.04 + 1e-9)
+    assert np.all(np.abs([c.action[3] for c in cmds]) <= 1.0)
+    assert np.max(np.linalg.norm(v, axis=1)) > 0.9 * max_speed  # the clamp was really engaged
+    nan_cmd = next(c for _, c in _commands(probe) if c.stamp_ns == nan_stamp)
+    assert np.all(nan_cmd.action[:3] == 0.0)
+    assert statuses(probe, "controller", "guard")
+
+
+def test_watchdog_stops_motion_within_its_timeout(probe, procs) -> None:
+    from sensor_msgs.msg import JointState
+
+    probe.listen(names.GRIPPER_CMD, JointState)
+    probe.clear(names.GRIPPER_CMD)
+    procs.node("controller", task="reach", watchdog_timeout=0.1)
+    pubs = _state_pubs(probe)
+    wait_for(lambda: pubs["ee"].get_subscription_count() > 0, 30, "the controller")
+    last = 0.0
+    for i in range(40):  # 25 Hz toward a far subgoal: the expert moves
+        _publish_tick(
+            pubs, 2_000_000_000 + i * 40_000_000, [1.1, 0.5, 0.5], [1.3, 0.7, 0.42], [1.5, 1.0, 0.6]
+        )
+        last = time.monotonic()
+        time.sleep(0.04)
+    moving = [c for t, c in _commands(probe) if t < last and np.any(c.action[:3] != 0)]
+    assert moving, "the controller never moved"
+    stop_t = wait_for(
+        lambda: next((t for t, c in _commands(probe) if t > last and np.all(c.action[:3] == 0)), None),
+        3,
+        "a zero-motion command",
+    )
+    # 0.1 s timeout + 0.02 s watchdog period; the rest is margin for 2 loaded cores
+    assert stop_t - last < 0.1 + 0.02 + 0.2, stop_t - last
+    time.sleep(0.3)
+    after = [c for t, c in _commands(probe) if t > stop_t]
+    assert after and all(np.all(c.action[:3] == 0) for c in after)
+
+
+def test_rejected_instruction_reports_and_nothing_moves(probe, procs) -> None:
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import String
+
+    probe.listen(names.STATUS, convert.DiagnosticArray)
+    probe.listen(names.EE_POSE, PoseStamped)
+    probe.listen(names.SUBGOAL, convert.PointStamped)
+    for node, extra in (
+        ("sim_bridge", {"mode": "realtime"}),
+        ("language", {}),
+        ("planner", {"use_sim_time": True}),
+        ("controller", {"use_sim_time": True}),
+    ):
+        procs.node(node, task="pick_place", **extra)
+    pub = probe.publisher(names.INSTRUCTION, String)
+    wait_for(lambda: pub.get_subscription_count() >= 2, 30, "language and planner")
+    wait_for(lambda: len(probe.messages(names.EE_POSE)) > 5, 30, "state ticks")
+    pub.publish(String(data="hold the block at x 3.0, y 0.8, z 0.5"))
+    rejected = wait_for(lambda: statuses(probe, "language", "rejected"), 20, "the rejection")
+    assert "outside the table" in rejected[0].message
+    t0 = time.monotonic()
+    time.sleep(1.0)
+    poses = [convert.pose_from_msg(m).position for t, m in probe.messages(names.EE_POSE) if t > t0 - 0.1]
+    assert len(poses) > 10
+    assert np.max(np.ptp(np.array(poses), axis=0)) < 1e-4
+    assert not probe.messages(names.SUBGOAL)
+
+
+def test_sigint_to_the_evaluator_leaves_a_readable_bag(tmp_path, procs) -> None:
+    from rosbags.rosbag2 import Reader
+
+    bag = tmp_path / "bag"
+    for node, extra in (
+        ("sim_bridge", {"mode": "lockstep", "start_paused": True}),
+        ("language", {}),
+        ("planner", {"use_sim_time": True}),
+        ("controller", {"use_sim_time": True, "watchdog_timeout": 0.0}),
+    ):
+        procs.node(node, task="bin", **extra)
+    ev = procs.start(
+        "evaluate",
+        node_cmd("evaluate", task="bin", episodes=1000, bag=str(bag), use_sim_time=True),
+        stdout=subprocess.PIPE,
+    )
+    wait_for(lambda: procs.log("evaluate").count("episode_end") >= 2, 60, "two finished episodes")
+    time.sleep(0.5)  # and SIGINT in the middle of the next one
+    ev.send_signal(signal.SIGINT)
+    out, _ = ev.communicate(timeout=20)
+    assert ev.returncode == 0
+    summary = json.loads(out.decode().strip().splitlines()[-1])
+    assert summary["interrupted"] is True
+    with Reader(bag) as reader:
+        n = sum(1 for _ in reader.messages())
+        assert n == reader.message_count > 0
+        topics = {c.topic for c in reader.connections if c.msgcount}
+    assert {names.EE_POSE, names.GRIPPER_CMD, names.STATUS, names.REWARD_PARAMS} <= topics
+
+
+EXECUTABLES = {
+    "sim_bridge": {"task": "maze", "mode": "lockstep", "seed": 4},
+    "perception": {"task": "pick_place", "use_sim_time": False},
+    "language": {"task": "maze", "backend": "rules"},
+    "planner": {"task": "bin", "k": 4},
+    "controller": {"task": "maze", "max_speed": 0.5},
+    "evaluate": {"task": "maze", "episodes": 0},
+}
+
+
+def test_every_executable_takes_ros_args_and_exits_cleanly_on_sigint(tmp_path) -> None:
+    ps = Processes(tmp_path)
+    try:
+        for node, params in EXECUTABLES.items():
+            ps.node(node, **params)
+        time.sleep(6.0)
+        alive = {n: p.poll() for n, p in ps.procs}
+        codes = ps.stop_all(grace=10.0)
+    finally:
+        ps.stop_all()
+    logs = {n: ps.log(n)[-500:] for n, _ in ps.procs}
+    # evaluate with 0 episodes finishes by itself with 0; everything else must still be running
+    assert all(c is None for n, c in alive.items() if n != "evaluate"), (alive, logs)
+    assert codes == dict.fromkeys(EXECUTABLES, 0), (codes, logs)
+
+
+def test_gym_adapter_through_the_graph_matches_the_in_process_env(procs) -> None:
+    import lgr2_ros.envs as lgr2_envs
+    from lgr2_ros.nodes.gym_env import RosGraphEnv
+
+    procs.node("sim_bridge", task="pick_place", mode="lockstep")
+    ros_env = RosGraphEnv("pick_place", timeout=30.0)
+    local = lgr2_envs.make("pick_place", width=16, height=16).unwrapped
+    try:
+        obs, _ = ros_env.reset(seed=7)
+        ref, _ = local.reset(seed=7)
+        np.testing.assert_allclose(obs["observation"][:11], ref["observation"][:11], atol=1e-9)
+        np.testing.assert_array_equal(obs["desired_goal"], ref["desired_goal"])
+        rng = np.random.default_rng(0)
+        for _ in range(15):
+            a = rng.uniform(-1, 1, 4)
+            obs, reward, *_ = ros_env.step(a)
+            ref, ref_reward, *_ = local.step(a)
+            np.testing.assert_allclose(obs["observation"][:11], ref["observation"][:11], atol=1e-9)
+            assert reward == ref_reward
+    finally:
+        ros_env.close()
+        local.close()
