@@ -37,7 +37,7 @@ from lgr2_msgs_py.qos import profile
 from lgr2_ros.bagio.metrics import EpisodeData, episode_metrics, summarize
 from lgr2_ros.bagio.recorder import BagRecorder
 from lgr2_ros.graph.episodes import instruction_for, max_ticks
-from lgr2_ros.graph.state import TickAssembler, required_inputs
+from lgr2_ros.graph.state import required_inputs
 from lgr2_ros.nodes._common import Lgr2Node
 
 DEFAULTS = {
@@ -51,6 +51,10 @@ DEFAULTS = {
     "episode_timeout": 120.0,
     "record_images": True,
 }
+
+
+# After pausing the bridge, how long to let messages already sent arrive before scoring.
+SETTLE_S = 0.1
 
 
 class StopRequestedError(Exception):
@@ -68,8 +72,11 @@ class Evaluate(Lgr2Node):
         self._episode: EpisodeData | None = None
         self._window_start = 0
         self._done_stamp: int | None = None
-        self._ticks_left = 0
-        self.assembler = TickAssembler(tuple(n for n in required_inputs(self.task) if n in ("ee", "object")))
+        self._max_ticks = 0
+        self._needs_object = "object" in required_inputs(self.task) and self.task not in ("maze", "reach")
+        self._ee: dict[int, np.ndarray] = {}
+        self._object: dict[int, np.ndarray] = {}
+        self._ticks: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         bag = self.param("bag")
         self.bag = BagRecorder(bag) if bag else None
         for spec in names.TOPICS:
@@ -100,16 +107,11 @@ class Evaluate(Lgr2Node):
                 self._statuses += convert.status_from_msg(deserialize_message(raw, DiagnosticArray))
                 self._wake.notify_all()
             elif self._episode is not None and spec.name in (names.EE_POSE, names.OBJECT_POSE):
-                m = deserialize_message(raw, PoseStamped)
-                p = convert.pose_from_msg(m, check=False)
+                p = convert.pose_from_msg(deserialize_message(raw, PoseStamped), check=False)
                 if p.stamp_ns >= self._window_start:
-                    snap = self.assembler.add(
-                        "ee" if spec.name == names.EE_POSE else "object",
-                        p.stamp_ns,
-                        (p.position, p.orientation) if spec.name == names.OBJECT_POSE else p.position,
-                    )
-                    if snap is not None:
-                        self._on_tick(snap)
+                    halves = self._ee if spec.name == names.EE_POSE else self._object
+                    halves[p.stamp_ns] = p.position
+                    self._on_half(p.stamp_ns)
             elif self._episode is not None and spec.name == names.GRIPPER_CMD:
                 m = deserialize_message(raw, JointState)
                 s = convert.stamp_ns(m.header.stamp)
@@ -122,15 +124,25 @@ class Evaluate(Lgr2Node):
                 ):
                     ep.add_command(s, np.array(m.position, dtype=float))
 
-    def _on_tick(self, snap) -> None:
+    def _on_half(self, stamp: int) -> None:
+        """A tick is complete when all its poses are in, in whatever order DDS delivered them.
+
+        Nothing is dropped for arriving late, so the live metrics see exactly the ticks the
+        bag holds; the episode ends at the earliest complete tick that reaches the goal.
+        """
         ep = self._episode
-        if ep is None or self._done_stamp is not None or (ep.stamps_ns and snap.stamp_ns <= ep.stamps_ns[-1]):
-            return  # no episode, over, or a re-sent tick
-        achieved = snap.ee if self.task in ("maze", "reach") else snap.object_pos
-        reached = ep.add_tick(snap.stamp_ns, snap.ee, achieved)
-        self._ticks_left -= 1
-        if reached or self._ticks_left <= 0:
-            self._done_stamp = snap.stamp_ns
+        if ep is None or stamp in self._ticks or stamp not in self._ee:
+            return
+        if self._needs_object and stamp not in self._object:
+            return
+        ee = self._ee[stamp]
+        achieved = self._object[stamp] if self._needs_object else ee
+        self._ticks[stamp] = (ee, achieved)
+        if float(np.linalg.norm(achieved - ep.goal)) <= ep.tolerance:
+            self._done_stamp = stamp if self._done_stamp is None else min(self._done_stamp, stamp)
+        elif self._done_stamp is None and len(self._ticks) >= self._max_ticks:
+            self._done_stamp = max(self._ticks)
+        if self._done_stamp is not None:
             self._wake.notify_all()
 
     # -- episode driver (main thread) ---------------------------------------------------------
@@ -232,8 +244,8 @@ class Evaluate(Lgr2Node):
         with self._lock:
             self._episode = EpisodeData(goal=goal, tolerance=float(ack.values["tolerance"]))
             self._window_start, self._done_stamp = start, None
-            self._ticks_left = int(self.param("max_ticks")) or max_ticks(self.task)
-            self.assembler = TickAssembler(self.assembler.synced)
+            self._max_ticks = int(self.param("max_ticks")) or max_ticks(self.task)
+            self._ee, self._object, self._ticks = {}, {}, {}
         self.status(
             "episode_start",
             f"episode {index}: {text}",
@@ -249,8 +261,11 @@ class Evaluate(Lgr2Node):
             )
         finally:
             self._pause(True)
+        time.sleep(SETTLE_S)  # halves of ticks already in flight still land (and may end it earlier)
         with self._lock:
             epd, end = self._episode, self._done_stamp
+            for stamp in sorted(t for t in self._ticks if t <= end):
+                epd.add_tick(stamp, *self._ticks[stamp])
             self._episode = None
         epd.keep_commands_before(end)  # the same window the bag report uses
         m = {"episode": index, "seed": ep["seed"], **episode_metrics(epd)}
