@@ -104,18 +104,22 @@ def main() -> None:
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--runs", default="runs/compare")
     p.add_argument("--results", default="results/hier_compare")
+    p.add_argument("--report", action="store_true", help="no training: summary and plots of existing runs")
     args = p.parse_args()
     runs, results = Path(args.runs), Path(args.results)
     results.mkdir(parents=True, exist_ok=True)
     grid = [(t, a, s) for t in args.tasks for a in args.algos for s in args.seeds]
-    with ProcessPoolExecutor(args.jobs) as pool:
-        futures = [
-            pool.submit(train_easy, a, s, args.steps, runs)
-            if t == "easy_maze"
-            else pool.submit(train, t, a, s, args.steps, args.preset, runs)
-            for t, a, s in grid
-        ]
-        summary = [f.result() for f in futures]
+    if args.report:
+        summary = [summarise(runs / t / a / f"seed{s}" / "metrics.csv", t, a, s) for t, a, s in grid]
+    else:
+        with ProcessPoolExecutor(args.jobs) as pool:
+            futures = [
+                pool.submit(train_easy, a, s, args.steps, runs)
+                if t == "easy_maze"
+                else pool.submit(train, t, a, s, args.steps, args.preset, runs)
+                for t, a, s in grid
+            ]
+            summary = [f.result() for f in futures]
     with (results / "summary.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, list(summary[0]))
         writer.writeheader()

@@ -97,3 +97,27 @@ def test_l2r_learns_from_the_language_reward() -> None:
     assert not np.allclose(algo.reward_fn(ag, g), env.unwrapped.compute_reward(ag, g, {}))
     assert algo.replay.reward_fn is algo.reward_fn
     assert algo.metadata({})["reward_params"]["distance_weight"] == 0.5
+
+
+def test_evaluation_on_a_given_goal() -> None:
+    from lgr2_ros.envs.experts import make_expert
+    from lgr2_ros.rl.evaluation import evaluate
+
+    class Recording:
+        """The scripted expert, remembering the goals it was shown."""
+
+        def __init__(self) -> None:
+            self.expert, self.goals = make_expert(env), []
+
+        def reset(self) -> None:
+            self.expert.reset()
+
+        def act(self, obs: dict) -> np.ndarray:
+            self.goals.append(obs["desired_goal"].copy())
+            return self.expert.act(obs)
+
+    env = make_env("reach")
+    goal = np.array([1.25, 0.7, 0.55])
+    policy = Recording()
+    assert evaluate(env, policy, 3, seed=0, options={"goal": goal})["success_rate"] == 1.0
+    np.testing.assert_allclose(np.array(policy.goals), np.tile(goal, (len(policy.goals), 1)))

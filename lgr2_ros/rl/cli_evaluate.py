@@ -5,12 +5,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", required=True, help="exported policy folder, e.g. policies/reach/sac")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1_000_000, help="episode i is reset with seed + i")
+    parser.add_argument(
+        "--reward-params",
+        default=None,
+        help="RewardParams JSON: evaluate on its goal g* (reset option 'goal') instead of random goals",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,6 +32,12 @@ def run(args: argparse.Namespace) -> int:
     except PolicyLoadError as exc:
         print(f"lgr2 evaluate: {exc}", file=sys.stderr)
         return 2
-    result = evaluate(env, policy, args.episodes, args.seed)
+    options = None
+    if args.reward_params:
+        from lgr2_ros.language import RewardParams
+
+        g_star = RewardParams.from_json(Path(args.reward_params).read_text()).g_star()
+        options = {"goal": g_star}
+    result = evaluate(env, policy, args.episodes, args.seed, options)
     print(json.dumps({"policy": str(args.policy), "task": task, "algorithm": meta["algorithm"], **result}))
     return 0

@@ -104,6 +104,8 @@ class TransitionReplay:
 
 
 class Discriminator(nn.Module):
+    """D(s, g*, a) as a logit: a tanh MLP (smooth, so the gradient penalty is well defined)."""
+
     def __init__(self, in_dim: int, hidden: int, layers: int) -> None:
         super().__init__()
         dims = [in_dim] + [hidden] * layers

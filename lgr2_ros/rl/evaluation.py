@@ -34,9 +34,14 @@ def run_episode(env: gym.Env, policy: Policy, seed: int, options: dict[str, Any]
     }
 
 
-def evaluate(env: gym.Env, policy: Policy, episodes: int, seed: int = 0) -> dict:
-    """Success rate (success at the episode's last step), mean return and final goal distance."""
-    runs = [run_episode(env, policy, seed + i) for i in range(episodes)]
+def evaluate(
+    env: gym.Env, policy: Policy, episodes: int, seed: int = 0, options: dict[str, Any] | None = None
+) -> dict:
+    """Success rate (success at the episode's last step), mean return and final goal distance.
+
+    ``options`` go to every reset, e.g. ``{"goal": g_star}`` to evaluate an instruction's goal.
+    """
+    runs = [run_episode(env, policy, seed + i, options) for i in range(episodes)]
     return {
         "success_rate": float(np.mean([r["success"] for r in runs])),
         "return_mean": float(np.mean([r["return"] for r in runs])),

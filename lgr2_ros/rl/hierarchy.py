@@ -58,7 +58,7 @@ class HierOptions:
 
     k: int
     rphi_on: str = "subgoal"
-    high_updates_ratio: float = 0.25
+    high_updates_ratio: float = 0.5
     subgoal_test_prob: float = 0.3
     drift_every: int = 25
 
@@ -126,7 +126,6 @@ class HighLevelSAC(SACAgent):
     def __init__(self, obs_dim, goal_dim, act_dim, cfg: Config, low, high, reward_low: float | None) -> None:
         super().__init__(obs_dim, goal_dim, act_dim, cfg, low, high)
         self.target_low = -float("inf") if reward_low is None else reward_low / (1.0 - cfg.gamma)
-        self._discount = torch.full((cfg.batch_size,), cfg.gamma)
 
     def update(self, batch: Batch, demo: Batch | None = None) -> torch.Tensor:
         self._discount = torch.from_numpy(self.cfg.gamma * batch.discount.astype(np.float32))
