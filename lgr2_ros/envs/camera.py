@@ -116,3 +116,26 @@ class RealSenseCamera:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+class CameraRenderMixin:
+    """Gymnasium ``render`` plus ``render_rgbd`` / ``camera_info`` for an env that owns a
+    ``camera`` (RealSenseCamera) over its MuJoCo ``data``: one implementation for every task."""
+
+    camera: RealSenseCamera
+    data: mujoco.MjData
+    render_mode: str | None
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode == "rgb_array":
+            return self.camera.rgb(self.data)
+        if self.render_mode == "depth_array":
+            return self.camera.depth(self.data)
+        return None
+
+    def render_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
+        """Colour (H, W, 3) uint8 and aligned z-depth (H, W) float32 metres, as a D435 gives."""
+        return self.camera.rgb(self.data), self.camera.depth(self.data)
+
+    def camera_info(self) -> CameraInfo:
+        return self.camera.info(self.data)

@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.camera import CameraInfo, RealSenseCamera
+from lgr2_ros.envs.camera import CameraRenderMixin, RealSenseCamera
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 FINGER_OPEN = 0.045
@@ -32,7 +32,7 @@ def sparse_reward(achieved: np.ndarray, desired: np.ndarray, eps: float) -> np.n
     return -(goal_distance(achieved, desired) > eps).astype(np.float64)
 
 
-class FetchFrameEnv(gym.Env):
+class FetchFrameEnv(CameraRenderMixin, gym.Env):
     """A goal-conditioned task in the Fetch world frame with the paper's 4-d action.
 
     The interface is gymnasium-robotics' GoalEnv (dict observation, ``compute_reward``,
@@ -165,21 +165,6 @@ class FetchFrameEnv(gym.Env):
 
     def compute_truncated(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> bool:
         return False
-
-    # -- rendering ------------------------------------------------------------------------
-    def render(self) -> np.ndarray | None:
-        if self.render_mode == "rgb_array":
-            return self.camera.rgb(self.data)
-        if self.render_mode == "depth_array":
-            return self.camera.depth(self.data)
-        return None
-
-    def render_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
-        """Colour (H, W, 3) uint8 and aligned z-depth (H, W) float32 metres, as a D435 gives."""
-        return self.camera.rgb(self.data), self.camera.depth(self.data)
-
-    def camera_info(self) -> CameraInfo:
-        return self.camera.info(self.data)
 
     def close(self) -> None:
         self.camera.close()

@@ -33,7 +33,7 @@ from gymnasium_robotics.core import GoalEnv
 from gymnasium_robotics.envs.franka_kitchen.franka_env import FrankaRobot
 from gymnasium_robotics.envs.franka_kitchen.kitchen_env import BONUS_THRESH, OBS_ELEMENT_GOALS
 
-from lgr2_ros.envs.camera import D435_FOVY_DEG, CameraInfo, RealSenseCamera
+from lgr2_ros.envs.camera import D435_FOVY_DEG, CameraRenderMixin, RealSenseCamera
 
 KITCHEN_MODEL = "../assets/kitchen_franka/kitchen_assets/kitchen_env_model.xml"
 CAMERA_NAME = "d435"
@@ -105,7 +105,7 @@ class _KitchenRobot(FrankaRobot):
         return model, mujoco.MjData(model)
 
 
-class KitchenEnv(GoalEnv, EzPickle):
+class KitchenEnv(CameraRenderMixin, GoalEnv, EzPickle):
     """Open the microwave and turn the bottom-burner knob, with a Cartesian 4-d action.
 
     Observation (65,): end-effector xyz (3), end-effector target xyz (3), robot qpos (9) and
@@ -319,18 +319,6 @@ class KitchenEnv(GoalEnv, EzPickle):
         info = self._info(obs)
         reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
         return obs, reward, False, False, info
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode == "rgb_array":
-            return self.camera.rgb(self.data)
-        return None
-
-    def render_rgbd(self) -> tuple[np.ndarray, np.ndarray]:
-        """RGB (uint8 HxWx3) and aligned z-depth (float32 HxW, metres) from the D435 camera."""
-        return self.camera.rgb(self.data), self.camera.depth(self.data)
-
-    def camera_info(self) -> CameraInfo:
-        return self.camera.info(self.data)
 
     def close(self) -> None:
         self.camera.close()
