@@ -168,3 +168,28 @@ def cfg_with(cfg, total: int):
     return make_config(
         "cpu", {**{k: v for k, v in cfg.to_dict().items() if k != "preset"}, "total_steps": total}
     )
+
+
+def test_lgr2_evaluate_loads_a_two_level_policy_in_a_fresh_process(tmp_path) -> None:
+    """`lgr2 evaluate` must know the hierarchical kind without the hierarchy imported first."""
+    import subprocess
+    import sys
+
+    Trainer("maze", "lgr2", 0, tiny("maze"), tmp_path, progress=False, tensorboard=False).train()
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lgr2_ros.cli",
+            "evaluate",
+            "--policy",
+            str(tmp_path / "policy"),
+            "--episodes",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["algorithm"] == "lgr2" and 0.0 <= out["success_rate"] <= 1.0

@@ -1,9 +1,9 @@
 """A learning test that can fail: LGR2 solves the easy maze (fixed walls, goal two cells away) to >= 80 %.
 
-Budget: at most 6000 environment steps or 170 s of wall time, whichever comes first (30-tick
+Budget: 3000 environment steps (deterministic: a step budget, not a wall-clock one; 30-tick
 episodes, k=5, 64-wide nets, one lower update per step, one higher update per two, r_phi on
 the subgoal: the default). Training stops at the first seeded 20-episode evaluation of the
-deterministic policy at >= 0.8 (seen: 1.0 at 1200 steps, ~30-60 s on the shared 2-core box).
+deterministic policy at >= 0.8 (about a minute on a free core).
 """
 
 from __future__ import annotations
@@ -36,9 +36,8 @@ def test_lgr2_solves_the_easy_maze() -> None:
     )
     algo = LGR2(env, "maze", cfg, 0)
     t0 = time.perf_counter()
-    rows = train_loop(algo, env, eval_env, 0, 6000, 600, max_seconds=170, target=0.8)
+    rows = train_loop(algo, env, eval_env, 0, 3000, 600, target=0.8)
     best = max(r["eval/success_rate"] for r in rows)
-    print(
-        f"easy maze: best success {best:.2f} at step {rows[-1]['step']} in {time.perf_counter() - t0:.0f} s"
-    )
+    curve = " ".join(f"{r['step']}:{r['eval/success_rate']:.2f}" for r in rows)
+    print(f"easy maze: success by step {curve} in {time.perf_counter() - t0:.0f} s")
     assert best >= 0.8

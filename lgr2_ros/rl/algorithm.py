@@ -22,6 +22,11 @@ from lgr2_ros.rl.evaluation import Policy
 ALGORITHMS: dict[str, str] = {
     "sac": "lgr2_ros.rl.sac_her:SACHER",
     "l2r": "lgr2_ros.rl.l2r:L2R",
+    "lgr2": "lgr2_ros.rl.lgr2:LGR2",
+    "lgr2_no_her": "lgr2_ros.rl.lgr2:LGR2NoHER",
+    "hier": "lgr2_ros.rl.hier:HIER",
+    "hac": "lgr2_ros.rl.hac:HAC",
+    "dac": "lgr2_ros.rl.dac:DAC",
 }
 
 

@@ -11,6 +11,7 @@ Hierarchical algorithms add their own kind with ``register_policy_kind``.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import os
 import tempfile
@@ -153,6 +154,9 @@ class FlatPolicy:
 
 
 POLICY_KINDS: dict[str, Callable[[Path, dict], object]] = {"flat": FlatPolicy.from_folder}
+# Kinds whose loader registers itself when its module is imported; imported on first use so
+# loading a flat policy never imports the hierarchy.
+KIND_MODULES: dict[str, str] = {"hierarchical": "lgr2_ros.rl.hierarchy"}
 
 
 def register_policy_kind(kind: str, loader: Callable[[Path, dict], object]) -> None:
@@ -164,6 +168,8 @@ def load_policy(folder: str | Path, env=None, task: str | None = None):
     folder = Path(folder)
     meta = read_metadata(folder)
     check_task(meta, env, task)
+    if meta["kind"] not in POLICY_KINDS and meta["kind"] in KIND_MODULES:
+        importlib.import_module(KIND_MODULES[meta["kind"]])
     loader = POLICY_KINDS.get(meta["kind"])
     if loader is None:
         raise PolicyLoadError(
