@@ -2,7 +2,7 @@
 
 The same graph ``lgr2 bringup`` starts, for machines with a full ROS 2 install (ros2 launch
 is not available from the PyPI wheels). Hardware: pass ``sim:=false`` and run the arm driver
-and realsense2_camera instead of sim_bridge; they must speak the topics in docs/ros.md.
+and realsense2_camera instead of sim_bridge; they must speak the topic contract in the README.
 """
 
 from __future__ import annotations

@@ -196,7 +196,7 @@ class HierEpisode:
 
 class LowLevelPolicy:
     """The lower level alone: ``act(obs)`` with ``obs["desired_goal"]`` = the current subgoal
-    (the ROS controller node's contract, docs/ros.md)."""
+    (the ROS controller node's contract, the README's ROS section)."""
 
     def __init__(self, low: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> None:
         self.low = low

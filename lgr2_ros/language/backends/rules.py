@@ -6,7 +6,7 @@ It answers both L2R stages the way the prompts ask a model to. Stage 1 reads the
 that description and writes the reward-coder program in the task's call API. The program then
 goes through the same parser and validation as a model's answer.
 
-Reading rules (documented for users in docs/language.md):
+Reading rules (documented for users in the README's language section):
 - lengths are metres unless a unit follows (m, cm, mm, and their spelled forms); a unit given
   for some coordinates of a point applies to the others of that point;
 - a point is "x X y Y z Z" (any order, "=", ":", "of", "at", "to" allowed after the label,
