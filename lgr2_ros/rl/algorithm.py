@@ -35,6 +35,9 @@ class Algorithm(ABC):
 
     name: ClassVar[str]
     kind: ClassVar[str] = "flat"
+    obs_dim: int
+    goal_dim: int
+    act_dim: int
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         self.env, self.task, self.cfg, self.seed = env, task, cfg, seed
@@ -58,6 +61,22 @@ class Algorithm(ABC):
 
     @abstractmethod
     def load_state_dict(self, state: dict) -> None: ...
+
+    def task_metadata(self) -> dict:
+        """The keys every exported policy starts with: what it was trained on and its sizes
+        (subclasses set ``obs_dim``, ``goal_dim`` and ``act_dim``)."""
+        u = self.env.unwrapped
+        return {
+            "task": self.task,
+            "algorithm": self.name,
+            "kind": self.kind,
+            "obs_dim": self.obs_dim,
+            "goal_dim": self.goal_dim,
+            "act_dim": self.act_dim,
+            "obs_layout": getattr(u, "obs_layout", {"observation": [0, self.obs_dim]}),
+            "goal_layout": getattr(u, "goal_layout", "achieved_goal"),
+            "distance_threshold": float(getattr(u, "distance_threshold", float("nan"))),
+        }
 
     @abstractmethod
     def export(self, folder: Path, info: dict) -> Path:

@@ -264,18 +264,10 @@ class DAC(Algorithm):
         return state, a.obs_norm.mean[keep], a.obs_norm.std[keep]
 
     def export(self, folder: Path, info: dict) -> Path:
-        a, cfg, u = self.agent, self.cfg, self.env.unwrapped
+        a, cfg = self.agent, self.cfg
         state, obs_mean, obs_std = self.folded_actor()
         meta = {
-            "task": self.task,
-            "algorithm": self.name,
-            "kind": "flat",
-            "obs_dim": self.obs_dim,
-            "goal_dim": self.goal_dim,
-            "act_dim": self.act_dim,
-            "obs_layout": getattr(u, "obs_layout", {"observation": [0, self.obs_dim]}),
-            "goal_layout": getattr(u, "goal_layout", "achieved_goal"),
-            "distance_threshold": float(getattr(u, "distance_threshold", float("nan"))),
+            **self.task_metadata(),
             "network": {"hidden": cfg.hidden, "layers": cfg.layers, "activation": cfg.activation},
             "normalizer": {
                 "obs_mean": obs_mean.tolist(),

@@ -597,17 +597,8 @@ class Hierarchical(Algorithm):
         return {}
 
     def metadata(self, info: dict) -> dict:
-        u = self.env.unwrapped
         return {
-            "task": self.task,
-            "algorithm": self.name,
-            "kind": self.kind,
-            "obs_dim": self.obs_dim,
-            "goal_dim": self.goal_dim,
-            "act_dim": self.act_dim,
-            "obs_layout": getattr(u, "obs_layout", {"observation": [0, self.obs_dim]}),
-            "goal_layout": getattr(u, "goal_layout", "achieved_goal"),
-            "distance_threshold": float(getattr(u, "distance_threshold", float("nan"))),
+            **self.task_metadata(),
             "k": self.k,
             "horizon": self.horizon,
             "subgoal_low": self.space.low.tolist(),

@@ -126,17 +126,8 @@ class SACHER(Algorithm):
 
     def metadata(self, info: dict) -> dict:
         a, cfg = self.agent, self.cfg
-        unwrapped = self.env.unwrapped
         return {
-            "task": self.task,
-            "algorithm": self.name,
-            "kind": self.kind,
-            "obs_dim": self.obs_dim,
-            "goal_dim": self.goal_dim,
-            "act_dim": self.act_dim,
-            "obs_layout": getattr(unwrapped, "obs_layout", {"observation": [0, self.obs_dim]}),
-            "goal_layout": getattr(unwrapped, "goal_layout", "achieved_goal"),
-            "distance_threshold": float(getattr(unwrapped, "distance_threshold", float("nan"))),
+            **self.task_metadata(),
             "network": {"hidden": cfg.hidden, "layers": cfg.layers, "activation": cfg.activation},
             "normalizer": {
                 "obs_mean": a.obs_norm.mean.tolist(),
