@@ -19,14 +19,7 @@ from lgr2_ros.rl.policy_io import load_policy
 from lgr2_ros.rl.tasks import horizon, make_env
 from lgr2_ros.rl.trainer import Trainer
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One torch thread, as the trainer uses: two collapse when the other core is busy (config.py)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 register()

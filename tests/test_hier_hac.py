@@ -4,21 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 
 from lgr2_ros.rl.config import make_config
 from lgr2_ros.rl.hac import HAC
 from lgr2_ros.rl.hier_bench import easy_maze
 from lgr2_ros.rl.hierarchy import HierEpisode
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One torch thread, as the trainer uses: two collapse when the other core is busy (config.py)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 K = 5

@@ -17,14 +17,7 @@ from lgr2_ros.rl.config import make_config
 from lgr2_ros.rl.hier_bench import easy_maze, train_loop
 from lgr2_ros.rl.lgr2 import LGR2
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One torch thread, as the trainer uses: two collapse when the other core is busy (config.py)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_lgr2_solves_the_easy_maze() -> None:

@@ -13,14 +13,7 @@ from lgr2_ros.rl.high_replay import HighReplay, HighRows
 from lgr2_ros.rl.lgr2 import LGR2, LGR2NoHER
 from lgr2_ros.rl.tasks import make_env
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One torch thread, as the trainer uses: two collapse when the other core is busy (config.py)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 EPS = 0.05

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import ClassVar
 
 import gymnasium as gym
+import numpy as np
 
 from lgr2_ros.rl.config import Config
 from lgr2_ros.rl.evaluation import Policy
@@ -35,12 +36,15 @@ class Algorithm(ABC):
 
     name: ClassVar[str]
     kind: ClassVar[str] = "flat"
-    obs_dim: int
-    goal_dim: int
-    act_dim: int
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         self.env, self.task, self.cfg, self.seed = env, task, cfg, seed
+        spaces = env.observation_space
+        self.obs_dim = spaces["observation"].shape[0]
+        self.goal_dim = spaces["desired_goal"].shape[0]
+        self.act_low = env.action_space.low.astype(np.float64)
+        self.act_high = env.action_space.high.astype(np.float64)
+        self.act_dim = self.act_low.shape[0]
 
     @abstractmethod
     def collect_episode(self, env: gym.Env, seed: int, random_actions: bool) -> dict[str, float]:
@@ -63,8 +67,7 @@ class Algorithm(ABC):
     def load_state_dict(self, state: dict) -> None: ...
 
     def task_metadata(self) -> dict:
-        """The keys every exported policy starts with: what it was trained on and its sizes
-        (subclasses set ``obs_dim``, ``goal_dim`` and ``act_dim``)."""
+        """The keys every exported policy starts with: what it was trained on and its sizes."""
         u = self.env.unwrapped
         return {
             "task": self.task,

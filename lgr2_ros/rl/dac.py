@@ -123,12 +123,6 @@ class DAC(Algorithm):
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         super().__init__(env, task, cfg, seed)
-        spaces = env.observation_space
-        self.obs_dim = spaces["observation"].shape[0]
-        self.goal_dim = spaces["desired_goal"].shape[0]
-        self.act_low = env.action_space.low.astype(np.float64)
-        self.act_high = env.action_space.high.astype(np.float64)
-        self.act_dim = self.act_low.shape[0]
         self.gp_weight = float(cfg.extra.get("gp_weight", 10.0))
         self.rng = np.random.default_rng(seed)
         # D's logit is an unbounded reward: no [-1/(1-gamma), 0] target clip.

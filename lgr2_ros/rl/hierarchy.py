@@ -324,12 +324,6 @@ class Hierarchical(Algorithm):
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         super().__init__(env, task, cfg, seed)
-        spaces = env.observation_space
-        self.obs_dim = spaces["observation"].shape[0]
-        self.goal_dim = spaces["desired_goal"].shape[0]
-        self.act_low = env.action_space.low.astype(np.float64)
-        self.act_high = env.action_space.high.astype(np.float64)
-        self.act_dim = self.act_low.shape[0]
         self.horizon = horizon(env)
         self.opts = HierOptions.from_config(cfg, self.horizon)
         self.k = self.opts.k

@@ -26,6 +26,21 @@ from lgr2_ros.rl.replay import Batch
 METRICS = ("critic_loss", "actor_loss", "alpha", "q_mean", "entropy", "bc_loss", "bc_fraction")
 
 
+def _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction) -> torch.Tensor:
+    """One detached tensor in METRICS order: read once per cycle, never ``.item()`` per update."""
+    return torch.stack(
+        [
+            critic_loss.detach(),
+            actor_loss.detach(),
+            alpha,
+            q.detach().mean(),
+            -logp.detach().mean(),
+            bc_loss.detach(),
+            bc_fraction,
+        ]
+    )
+
+
 def _adam(params, lrs: list[float], impl: str) -> torch.optim.Adam:
     groups = [{"params": list(p), "lr": lr} for p, lr in zip(params, lrs, strict=True)]
     kwargs = {"fused": {"fused": True}, "foreach": {"foreach": True}, "single": {"foreach": False}}
@@ -161,17 +176,7 @@ class SACAgent:
             total = critic_loss + actor_loss
             if self.cfg.learn_alpha:
                 total = total + self._alpha_loss(logp)
-        metrics = torch.stack(
-            [
-                critic_loss.detach(),
-                actor_loss.detach(),
-                alpha,
-                q.detach().mean(),
-                -logp.detach().mean(),
-                bc_loss.detach(),
-                bc_fraction,
-            ]
-        )
+        metrics = _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction)
         return total, metrics
 
     def update(self, batch: Batch, demo: Batch | None = None) -> torch.Tensor:
@@ -208,17 +213,7 @@ class SACAgent:
             self.optimizers[2].zero_grad(set_to_none=True)
             self._alpha_loss(logp).backward()
             self.optimizers[2].step()
-        return torch.stack(
-            [
-                critic_loss.detach(),
-                actor_loss.detach(),
-                alpha,
-                q.detach().mean(),
-                -logp.detach().mean(),
-                bc_loss.detach(),
-                bc_fraction,
-            ]
-        )
+        return _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction)
 
     @torch.no_grad()
     def soft_update(self) -> None:

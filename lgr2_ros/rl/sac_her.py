@@ -45,14 +45,6 @@ class SACHER(Algorithm):
         self, env: gym.Env, task: str, cfg: Config, seed: int, reward_fn: RewardFn | None = None
     ) -> None:
         super().__init__(env, task, cfg, seed)
-        spaces = env.observation_space
-        self.obs_dim = spaces["observation"].shape[0]
-        self.goal_dim = spaces["desired_goal"].shape[0]
-        self.act_low, self.act_high = (
-            env.action_space.low.astype(np.float64),
-            env.action_space.high.astype(np.float64),
-        )
-        self.act_dim = self.act_low.shape[0]
         self.horizon = horizon(env)
         self.reward_fn = reward_fn or env_reward_fn(env)
         self.rng = np.random.default_rng(seed)
