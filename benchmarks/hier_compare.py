@@ -94,6 +94,22 @@ def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
     }
 
 
+def plot(run_dirs: list[Path], out: Path, title: str) -> None:
+    """Success curves (mean and std over seeds) of these runs, through `lgr2 plot`."""
+    cmd = [
+        sys.executable,
+        "-m",
+        "lgr2_ros.cli",
+        "plot",
+        *map(str, run_dirs),
+        "--out",
+        str(out),
+        "--title",
+        title,
+    ]
+    subprocess.run(cmd, check=True)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algos", nargs="+", default=list(METHODS), choices=METHODS)
@@ -125,36 +141,16 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(summary)
     for task in args.tasks:
-        dirs = [str(runs / task / a / f"seed{s}") for a in args.algos for s in args.seeds]
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "lgr2_ros.cli",
-                "plot",
-                *dirs,
-                "--out",
-                str(results / f"{task}_success.png"),
-                "--title",
-                f"{task}: success vs steps",
-            ],
-            check=True,
+        plot(
+            [runs / task / a / f"seed{s}" for a in args.algos for s in args.seeds],
+            results / f"{task}_success.png",
+            f"{task}: success vs steps",
         )
         if {"lgr2", "lgr2_no_her"} <= set(args.algos):
-            dirs = [str(runs / task / a / f"seed{s}") for a in ("lgr2", "lgr2_no_her") for s in args.seeds]
-            subprocess.run(
-                [
-                    sys.executable,
-                    "-m",
-                    "lgr2_ros.cli",
-                    "plot",
-                    *dirs,
-                    "--out",
-                    str(results / f"{task}_no_her.png"),
-                    "--title",
-                    f"{task}: HER ablation",
-                ],
-                check=True,
+            plot(
+                [runs / task / a / f"seed{s}" for a in ("lgr2", "lgr2_no_her") for s in args.seeds],
+                results / f"{task}_no_her.png",
+                f"{task}: HER ablation",
             )
 
 
