@@ -37,6 +37,7 @@ def generate_launch_description() -> LaunchDescription:
     sim_time = {"use_sim_time": c["sim"]}
     lockstep = PythonExpression(["'", c["mode"], "' == 'lockstep'"])
     watchdog = PythonExpression(["0.0 if ", lockstep, " else 0.1"])
+    subgoal_sync = PythonExpression(["'stamp' if ", lockstep, " else 'latest'"])
     return LaunchDescription(
         [
             *(DeclareLaunchArgument(k, default_value=v) for k, v in ARGS.items()),
@@ -78,6 +79,7 @@ def generate_launch_description() -> LaunchDescription:
                         "policy": c["policy"],
                         "poses": c["poses"],
                         "watchdog_timeout": watchdog,
+                        "subgoal_sync": subgoal_sync,
                         **sim_time,
                     }
                 ],

@@ -106,6 +106,7 @@ def graph_params(args: argparse.Namespace) -> dict[str, dict[str, object]]:
             "policy": args.policy,
             "poses": args.poses,
             "watchdog_timeout": 0.0 if lockstep else args.watchdog_timeout,
+            "subgoal_sync": "stamp" if lockstep else "latest",
             **sim_time,
         },
     }

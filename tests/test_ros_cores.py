@@ -7,9 +7,10 @@ import pytest
 
 from lgr2_ros.control.limits import CommandLimiter, LimitConfig, Watchdog
 from lgr2_ros.graph.bridge import LockstepGate, SimBridgeCore
+from lgr2_ros.graph.controller import SubgoalPairing
 from lgr2_ros.graph.planner import PlannerCore
 from lgr2_ros.graph.policies import PassThroughPlanner
-from lgr2_ros.graph.state import ObservationBuilder, TickAssembler
+from lgr2_ros.graph.state import ObservationBuilder, Snapshot, TickAssembler
 
 
 def test_limiter_bounds_speed_and_acceleration_for_any_input() -> None:
@@ -49,6 +50,40 @@ def test_watchdog_reports_stale_and_never_seen_inputs() -> None:
     assert w.stale(1.09) == []
     assert w.stale(1.11) == ["state", "subgoal"]
     assert Watchdog({"state": 0.0}).stale(5.0) == []
+
+
+def _state(stamp: int) -> Snapshot:
+    return Snapshot(stamp, np.full(3, float(stamp)), None, None, None, None)
+
+
+def test_stamp_pairing_answers_a_tick_only_with_its_own_subgoal() -> None:
+    p = SubgoalPairing("stamp", max_lag_ns=15)
+    assert p.add_state(_state(10)) is None
+    assert p.add_subgoal(20, np.ones(3)) is None  # for a later tick
+    s, sg = p.add_subgoal(10, np.zeros(3))
+    assert s.stamp_ns == 10 and sg.tolist() == [0, 0, 0]
+    s, sg = p.add_state(_state(20))  # its subgoal came first
+    assert s.stamp_ns == 20 and sg.tolist() == [1, 1, 1]
+    assert p.is_repeat(20) and p.add_state(_state(10)) is None  # older than the answered tick
+
+
+def test_latest_pairing_answers_at_once_with_a_recent_subgoal_and_waits_without_one() -> None:
+    p = SubgoalPairing("latest", max_lag_ns=15)
+    assert p.add_state(_state(10)) is None  # no subgoal yet: wait
+    s, sg = p.add_subgoal(10, np.zeros(3))
+    assert s.stamp_ns == 10
+    s, sg = p.add_state(_state(20))  # the planner's subgoal for 20 is not in: use 10's
+    assert s.stamp_ns == 20 and sg.tolist() == [0, 0, 0]
+    assert p.add_subgoal(20, np.ones(3)) is None  # tick 20 is answered already
+    s, sg = p.add_state(_state(30))
+    assert sg.tolist() == [1, 1, 1]
+    assert p.add_state(_state(60)) is None  # newest subgoal (20) is 40 > 15 old: the goal may be gone
+    s, sg = p.add_subgoal(60, np.full(3, 2.0))
+    assert s.stamp_ns == 60 and sg.tolist() == [2, 2, 2]
+    p.reset()
+    assert p.add_state(_state(70)) is None  # a new episode forgets the old subgoal
+    with pytest.raises(ValueError, match="subgoal_sync"):
+        SubgoalPairing("newest", 15)
 
 
 def test_tick_assembler_pairs_by_stamp_in_any_order_and_drops_old_ticks() -> None:

@@ -184,6 +184,23 @@ def test_clamp_holds_under_adversarial_policy_outputs(tmp_path, probe, procs) ->
     assert statuses(probe, "controller", "guard")
 
 
+def test_a_best_effort_arm_driver_is_reported_as_qos_incompatible(probe, procs) -> None:
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    probe.listen(names.STATUS, convert.DiagnosticArray)
+    procs.node("controller", task="reach", watchdog_timeout=0.0)
+    driver = probe.node.create_publisher(
+        PoseStamped, names.EE_POSE, QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+    )
+    # the audit runs every 5 s; one report per endpoint, naming the topic and the policy
+    report = wait_for(lambda: statuses(probe, "controller", "qos_incompatible"), 20, "the QoS report")
+    assert names.EE_POSE in report[0].message and "best effort publisher" in report[0].message.lower()
+    time.sleep(6.0)
+    assert len(statuses(probe, "controller", "qos_incompatible")) == 1
+    probe.node.destroy_publisher(driver)
+
+
 def test_watchdog_stops_motion_within_its_timeout(probe, procs) -> None:
     from sensor_msgs.msg import JointState
 
@@ -249,7 +266,7 @@ def test_sigint_to_the_evaluator_leaves_a_readable_bag(tmp_path, procs) -> None:
         ("sim_bridge", {"mode": "lockstep", "start_paused": True}),
         ("language", {}),
         ("planner", {"use_sim_time": True}),
-        ("controller", {"use_sim_time": True, "watchdog_timeout": 0.0}),
+        ("controller", {"use_sim_time": True, "watchdog_timeout": 0.0, "subgoal_sync": "stamp"}),
     ):
         procs.node(node, task="bin", **extra)
     ev = procs.start(

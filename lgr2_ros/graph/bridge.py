@@ -120,6 +120,7 @@ class LatencyMeter:
         self._order: deque[int] = deque()
         self.samples: deque[float] = deque(maxlen=keep)
         self.keep = keep
+        self._window: list[float] = []
 
     def sent(self, stamp_ns: int, wall: float) -> None:
         self._sent[stamp_ns] = wall
@@ -132,7 +133,13 @@ class LatencyMeter:
         if t0 is None:
             return None
         self.samples.append(wall - t0)
+        self._window.append(wall - t0)
         return wall - t0
+
+    def window_ms(self) -> list[float]:
+        """The samples since the last call (a reader can then drop a warm-up and pool the rest)."""
+        out, self._window = [x * 1e3 for x in self._window], []
+        return out
 
     def percentiles_ms(self) -> dict[str, float]:
         if not self.samples:

@@ -39,8 +39,10 @@ class AnswerCache:
             d = json.loads(self._path(key).read_text(encoding="utf-8"))
         except (OSError, ValueError):
             return None
-        if not isinstance(d, dict) or not isinstance(d.get("description"), str) or not isinstance(
-            d.get("program"), str
+        if (
+            not isinstance(d, dict)
+            or not isinstance(d.get("description"), str)
+            or not isinstance(d.get("program"), str)
         ):
             return None
         return d["description"], d["program"]

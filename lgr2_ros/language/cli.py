@@ -54,8 +54,12 @@ def _layout(path: str | None) -> MazeLayout | None:
 
 def _backend_options(args: argparse.Namespace) -> dict[str, object]:
     if args.backend == "openai":
-        keys = {"model": args.model, "base_url": args.base_url, "temperature": args.temperature,
-                "timeout": args.timeout}
+        keys = {
+            "model": args.model,
+            "base_url": args.base_url,
+            "temperature": args.temperature,
+            "timeout": args.timeout,
+        }
     elif args.backend == "llama_cpp":
         keys = {"model_path": args.model_path}
     else:

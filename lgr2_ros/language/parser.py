@@ -25,7 +25,16 @@ MAX_NESTING = 8
 
 _FENCE = re.compile(r"^\s*```[A-Za-z0-9_+-]*\s*$")
 _DANGEROUS = {
-    "exec", "eval", "compile", "open", "__import__", "getattr", "setattr", "globals", "locals", "input",
+    "exec",
+    "eval",
+    "compile",
+    "open",
+    "__import__",
+    "getattr",
+    "setattr",
+    "globals",
+    "locals",
+    "input",
 }
 
 
@@ -79,18 +88,41 @@ def _what(node: ast.AST) -> str:
     if isinstance(node, ast.Attribute):
         return f"attribute access '{ast.unparse(node)}'"[:80]
     return {
-        ast.For: "a 'for' loop", ast.While: "a 'while' loop", ast.If: "an 'if' statement",
-        ast.With: "a 'with' block", ast.FunctionDef: "a function definition", ast.AsyncFunctionDef:
-        "a function definition", ast.ClassDef: "a class definition", ast.Lambda: "a lambda",
-        ast.ListComp: "a comprehension", ast.SetComp: "a comprehension", ast.DictComp: "a comprehension",
-        ast.GeneratorExp: "a generator expression", ast.Assign: "an assignment", ast.AugAssign:
-        "an assignment", ast.AnnAssign: "an assignment", ast.NamedExpr: "an assignment expression",
-        ast.ImportFrom: "a 'from ... import'", ast.Try: "a 'try' block", ast.Delete: "a 'del' statement",
-        ast.Return: "a 'return'", ast.Raise: "a 'raise'", ast.Global: "a 'global' statement",
-        ast.BinOp: "an arithmetic expression", ast.Call: "a nested call", ast.Subscript: "a subscript",
-        ast.List: "a list", ast.Tuple: "a tuple", ast.Dict: "a dict", ast.Set: "a set",
-        ast.Starred: "a starred argument", ast.JoinedStr: "an f-string", ast.Compare: "a comparison",
-        ast.BoolOp: "a boolean expression", ast.IfExp: "a conditional expression", ast.Await: "an await",
+        ast.For: "a 'for' loop",
+        ast.While: "a 'while' loop",
+        ast.If: "an 'if' statement",
+        ast.With: "a 'with' block",
+        ast.FunctionDef: "a function definition",
+        ast.AsyncFunctionDef: "a function definition",
+        ast.ClassDef: "a class definition",
+        ast.Lambda: "a lambda",
+        ast.ListComp: "a comprehension",
+        ast.SetComp: "a comprehension",
+        ast.DictComp: "a comprehension",
+        ast.GeneratorExp: "a generator expression",
+        ast.Assign: "an assignment",
+        ast.AugAssign: "an assignment",
+        ast.AnnAssign: "an assignment",
+        ast.NamedExpr: "an assignment expression",
+        ast.ImportFrom: "a 'from ... import'",
+        ast.Try: "a 'try' block",
+        ast.Delete: "a 'del' statement",
+        ast.Return: "a 'return'",
+        ast.Raise: "a 'raise'",
+        ast.Global: "a 'global' statement",
+        ast.BinOp: "an arithmetic expression",
+        ast.Call: "a nested call",
+        ast.Subscript: "a subscript",
+        ast.List: "a list",
+        ast.Tuple: "a tuple",
+        ast.Dict: "a dict",
+        ast.Set: "a set",
+        ast.Starred: "a starred argument",
+        ast.JoinedStr: "an f-string",
+        ast.Compare: "a comparison",
+        ast.BoolOp: "a boolean expression",
+        ast.IfExp: "a conditional expression",
+        ast.Await: "an await",
     }.get(type(node), f"a {type(node).__name__} node")
 
 
@@ -154,8 +186,9 @@ def _statement(stmt: ast.stmt, functions: dict[str, Function], task: str, offset
         if [(a.name, a.asname) for a in stmt.names] == [("numpy", "np")]:
             return None
         mods = ", ".join(a.name for a in stmt.names)
-        raise ParseError(f"import of {mods} is not allowed; the only import accepted is 'import numpy as np'",
-                         line)
+        raise ParseError(
+            f"import of {mods} is not allowed; the only import accepted is 'import numpy as np'", line
+        )
     if isinstance(stmt, ast.Expr):
         if isinstance(stmt.value, ast.Call):
             return _call(stmt.value, functions, task, line)

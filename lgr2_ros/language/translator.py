@@ -99,8 +99,13 @@ def translate(
         description = be.describe(prompts, instruction)
         answer = be.code(prompts, description)
         if store:
-            meta = {"backend": be.name, "model": be.model, "prompt_hash": prompts.sha256, "task": task,
-                    "instruction": instruction}
+            meta = {
+                "backend": be.name,
+                "model": be.model,
+                "prompt_hash": prompts.sha256,
+                "task": task,
+                "instruction": instruction,
+            }
             store.put(key, description, answer, meta)
     program = answer if be.name == "rules" else model_code(answer)
     return translate_program(

@@ -1,14 +1,19 @@
-"""What every node shares: declared parameters, a status publisher, the spin-and-exit wrapper."""
+"""What every node shares: declared parameters, a status publisher, a QoS audit, the spin wrapper."""
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Callable
 from typing import Any
 
 import rclpy
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSCompatibility, QoSProfile, qos_check_compatible
+from rclpy.subscription import Subscription
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
@@ -21,9 +26,18 @@ class Lgr2Node(Node):
     other nodes read theirs once at start-up, so serving them would suggest a reconfigurability
     they do not have, and the six parameter services cost about a quarter of the per-message
     executor time on a 2-core machine (measured: lockstep 125 -> 167 ticks/s).
+
+    For the same reason no publisher or subscription gets rclpy's default QoS-event handlers
+    (two per endpoint, each walked by the executor on every wait: lockstep 201 -> 271 ticks/s
+    without them); a QoS mismatch with a foreign driver is still reported, by an audit of
+    the matched endpoints every ``QOS_AUDIT_PERIOD`` s (a ``qos_incompatible`` status).
     """
 
+    QOS_AUDIT_PERIOD = 5.0
+
     def __init__(self, name: str, defaults: dict[str, Any]) -> None:
+        self._endpoints: list[tuple[str, str, QoSProfile]] = []
+        self._reported: set[tuple[str, bytes]] = set()
         super().__init__(name, start_parameter_services=name == "sim_bridge")
         for key, value in defaults.items():
             if not self.has_parameter(key):
@@ -31,6 +45,44 @@ class Lgr2Node(Node):
         self._status_pub = self.create_publisher(
             convert.DiagnosticArray, names.STATUS, for_topic(names.STATUS)
         )
+
+        self.create_timer(self.QOS_AUDIT_PERIOD, self._audit_qos)
+
+    def create_subscription(self, *args: Any, **kw: Any) -> Subscription:
+        kw.setdefault("event_callbacks", SubscriptionEventCallbacks(use_default_callbacks=False))
+        sub = super().create_subscription(*args, **kw)
+        self._endpoints.append(("sub", sub.topic_name, sub.qos_profile))
+        return sub
+
+    def create_publisher(self, *args: Any, **kw: Any) -> Publisher:
+        kw.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
+        pub = super().create_publisher(*args, **kw)
+        self._endpoints.append(("pub", pub.topic_name, pub.qos_profile))
+        return pub
+
+    def _audit_qos(self) -> None:
+        """Report each foreign endpoint whose QoS cannot match ours (once per endpoint)."""
+        for kind, topic, ours in self._endpoints:
+            peers = (
+                self.get_publishers_info_by_topic(topic)
+                if kind == "sub"
+                else self.get_subscriptions_info_by_topic(topic)
+            )
+            for peer in peers:
+                key = (topic, bytes(peer.endpoint_gid))
+                if key in self._reported:
+                    continue
+                theirs = peer.qos_profile
+                pub_qos, sub_qos = (theirs, ours) if kind == "sub" else (ours, theirs)
+                compatibility, reason = qos_check_compatible(_contract_part(pub_qos), _contract_part(sub_qos))
+                if compatibility == QoSCompatibility.ERROR:
+                    self._reported.add(key)
+                    self.status(
+                        "qos_incompatible",
+                        f"{topic}: {peer.node_namespace.rstrip('/')}/{peer.node_name} cannot match "
+                        f"this node's {'subscription' if kind == 'sub' else 'publisher'}: {reason}",
+                        level=1,
+                    )
 
     def param(self, key: str) -> Any:
         return self.get_parameter(key).value
@@ -55,6 +107,11 @@ class Lgr2Node(Node):
             self.get_logger().info(text)
 
 
+def _contract_part(q: QoSProfile) -> QoSProfile:
+    """Reliability and durability, what the contract fixes (discovered deadlines read as unset)."""
+    return QoSProfile(depth=1, reliability=q.reliability, durability=q.durability)
+
+
 def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Init, spin, and exit 0 on Ctrl-C / SIGTERM; the node's ``close()`` (if any) runs last."""
     rclpy.init(args=sys.argv if args is None else args)
@@ -62,6 +119,9 @@ def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
+        # The start-up heap (imports, models) lives as long as the process: keeping it out of
+        # the collector's full scans removes their pauses from the control loop's latency.
+        gc.freeze()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -40,11 +40,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _measure(mode: str, seconds: float, task: str, log_dir: Path) -> list[dict[str, str]]:
     graph = Graph(log_dir / mode)
-    sim = {"use_sim_time": True}
+    sim = {"use_sim_time": mode == "lockstep"}
     graph.start("sim_bridge", {"task": task, "mode": mode, "stats_period": 1.0})
     graph.start("language", {"task": task})
     graph.start("planner", {"task": task, **sim})
-    graph.start("controller", {"task": task, "watchdog_timeout": 0.0 if mode == "lockstep" else 0.1, **sim})
+    lockstep = mode == "lockstep"
+    graph.start(
+        "controller",
+        {
+            "task": task,
+            "watchdog_timeout": 0.0 if lockstep else 0.1,
+            "subgoal_sync": "stamp" if lockstep else "latest",
+            **sim,
+        },
+    )
     node = rclpy.create_node(f"bench_{os.getpid()}")
     stats: list[dict[str, str]] = []
     lock = threading.Lock()
@@ -127,16 +136,21 @@ def run(args: argparse.Namespace) -> int:
         (int(b["ticks"]) - int(a["ticks"])) / (float(b["wall_s"]) - float(a["wall_s"]))
         for a, b in itertools.pairwise(lock)
     ][1:]  # the first window includes the start
-    last = real[-1] if real else {}
+    # steady state: the windows after the first two (start-up, first subgoal, first policy call)
+    lat = np.array(
+        [float(x) for w in real[2:] for x in w.get("latency_ms_window", "").split(",") if x],
+    )
     tps = float(np.median(rates)) if rates else 0.0
     out = {
         "task": args.task,
         "lockstep_ticks_per_s": round(tps, 1),
         "lockstep_realtime_factor": round(tps * ws.CONTROL_DT, 2),
         "lockstep_windows": len(rates),
-        "latency_ms_p50": round(float(last.get("latency_ms_p50", "nan")), 3),
-        "latency_ms_p99": round(float(last.get("latency_ms_p99", "nan")), 3),
-        "latency_samples": int(float(last.get("latency_samples", 0))),
+        "latency_ms_p50": round(float(np.percentile(lat, 50)), 3) if lat.size else None,
+        "latency_ms_p90": round(float(np.percentile(lat, 90)), 3) if lat.size else None,
+        "latency_ms_p99": round(float(np.percentile(lat, 99)), 3) if lat.size else None,
+        "latency_ms_max": round(float(lat.max()), 3) if lat.size else None,
+        "latency_samples": int(lat.size),
         "realtime_rate_hz": 1.0 / ws.CONTROL_DT,
         "gym_through_ros_steps_per_s": round(through, 1),
         "gym_in_process_steps_per_s": round(in_process, 1),

@@ -1,10 +1,13 @@
 """controller: the lower-level policy toward the subgoal, then speed/acceleration limits.
 
-A command is computed for a tick once both its state and its subgoal (same stamp) are in,
-and is stamped with that tick. A watchdog (wall clock, period ``watchdog_period``) sends
-zero motion (gripper held) while the state or the subgoal is older than
-``watchdog_timeout`` s (0 disables it: in lockstep nothing moves without a command anyway);
-non-finite states, subgoals or policy outputs also give zero motion. ``fixed_velocity``
+A command is stamped with the state tick it answers. ``subgoal_sync`` says which subgoal:
+``stamp`` waits for the planner's subgoal of the same tick (lockstep, deterministic),
+``latest`` answers at once with the newest subgoal at most 1.5 ticks old (realtime and
+hardware: the planner is off the critical path; a new subgoal acts one tick later).
+A watchdog (wall clock, period ``watchdog_period``) sends zero motion (gripper held) while
+the state or the subgoal is older than ``watchdog_timeout`` s (0 disables it: in lockstep
+nothing moves without a command anyway); non-finite states, subgoals or policy outputs
+also give zero motion. ``fixed_velocity``
 (with ``use_fixed_velocity``) replaces the velocity part of the observation.
 """
 
@@ -20,8 +23,9 @@ from std_msgs.msg import String
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
 from lgr2_ros.control.limits import CommandLimiter, LimitConfig, Watchdog
+from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.maze_layout import MazeLayout
-from lgr2_ros.graph.controller import ControllerCore
+from lgr2_ros.graph.controller import ControllerCore, SubgoalPairing
 from lgr2_ros.graph.policies import make_low_level
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot
 from lgr2_ros.nodes._common import Lgr2Node, main_of
@@ -35,6 +39,7 @@ DEFAULTS = {
     "max_accel": LimitConfig.max_accel,
     "watchdog_timeout": 0.1,
     "watchdog_period": 0.02,
+    "subgoal_sync": "latest",
     "use_fixed_velocity": False,
     "fixed_velocity": 0.0,
 }
@@ -54,52 +59,49 @@ class Controller(Lgr2Node):
         )
         timeout = float(self.param("watchdog_timeout"))
         self.watchdog = Watchdog({"state": timeout, "subgoal": timeout})
-        self._states: dict[int, Snapshot] = {}
-        self._subgoals: dict[int, np.ndarray] = {}
-        self._answered = -1
+        self.pairing = SubgoalPairing(self.param("subgoal_sync"), round(1.5 * ws.CONTROL_DT * 1e9))
         self._last: JointState | None = None
         self._stopped = False
         self.inputs = StateInputs(self, task, self.param("poses"), self._on_tick, self._on_layout)
         self.create_subscription(PointStamped, names.SUBGOAL, self._on_subgoal, for_topic(names.SUBGOAL))
-        self.create_subscription(String, names.EPISODE, lambda _: self.core.reset(), for_topic(names.EPISODE))
+        self.create_subscription(String, names.EPISODE, self._new_episode, for_topic(names.EPISODE))
         self.pub = self.create_publisher(JointState, names.GRIPPER_CMD, for_topic(names.GRIPPER_CMD))
         if timeout > 0:
             self.create_timer(float(self.param("watchdog_period")), self._check_watchdog)
+
+    def _new_episode(self, _: String) -> None:
+        self.core.reset()
+        self.pairing.reset()
+        self._last = None
 
     def _on_layout(self, layout: MazeLayout) -> None:
         self.builder.layout = layout
 
     def _on_tick(self, s: Snapshot) -> None:
         self.watchdog.feed("state", time.monotonic())
-        self._states[s.stamp_ns] = s
-        self._try(s.stamp_ns)
+        if self.pairing.is_repeat(s.stamp_ns):  # a re-sent tick: the same answer again
+            if self._last is not None:
+                self.pub.publish(self._last)
+            return
+        self._answer(self.pairing.add_state(s))
 
     def _on_subgoal(self, msg: PointStamped) -> None:
         t = convert.stamp_ns(msg.header.stamp)
         self.watchdog.feed("subgoal", time.monotonic())
-        self._subgoals[t] = np.array([msg.point.x, msg.point.y, msg.point.z])
-        self._try(t)
+        self._answer(self.pairing.add_subgoal(t, np.array([msg.point.x, msg.point.y, msg.point.z])))
 
-    def _try(self, stamp: int) -> None:
-        if stamp < self._answered or stamp not in self._states or stamp not in self._subgoals:
+    def _answer(self, pair: tuple[Snapshot, np.ndarray] | None) -> None:
+        if pair is None:
             return
-        if stamp == self._answered and self._last is not None:  # a re-sent tick: the same answer again
-            self._states.pop(stamp), self._subgoals.pop(stamp)
-            self.pub.publish(self._last)
-            return
-        s, sg = self._states.pop(stamp), self._subgoals.pop(stamp)
-        for d in (self._states, self._subgoals):
-            for old in [k for k in d if k < stamp]:
-                del d[old]
+        s, sg = pair
         action, reasons = self.core.on_tick(s, sg)
-        self._answered = stamp
-        self._last = convert.command_to_msg(data.Command(stamp, action))
+        self._last = convert.command_to_msg(data.Command(s.stamp_ns, action))
         self.pub.publish(self._last)
         if self._stopped and not reasons:
             self._stopped = False
             self.status("resumed", "state and subgoal are fresh again")
         if any(r.startswith(("nan", "policy_error", "shape")) for r in reasons):
-            self.status("guard", f"zero motion at stamp {stamp}: {', '.join(reasons)}", level=1)
+            self.status("guard", f"zero motion at stamp {s.stamp_ns}: {', '.join(reasons)}", level=1)
 
     def _check_watchdog(self) -> None:
         stale = self.watchdog.stale(time.monotonic())

@@ -229,6 +229,7 @@ class SimBridge(Lgr2Node):
             ticks=self._ticks,
             wall_s=f"{wall:.3f}",
             steps=self.core.steps,
+            latency_ms_window=",".join(f"{x:.3f}" for x in self.latency.window_ms()),
             **{k: f"{v:.4f}" for k, v in self.latency.percentiles_ms().items()},
         )
 

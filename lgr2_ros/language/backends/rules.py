@@ -53,7 +53,12 @@ _OBJECT = re.compile(rf"\b({'|'.join(_OBJECTS)})e?s?\b")
 _BIN = re.compile(r"\b(?:bin|basket|container)s?\b")
 _ON_TABLE = re.compile(r"\bon\s+the\s+table\b|\btable\s+height\b")
 _ROOM_WORDS = {
-    "lower": "bottom", "south": "bottom", "upper": "top", "north": "top", "west": "left", "east": "right",
+    "lower": "bottom",
+    "south": "bottom",
+    "upper": "top",
+    "north": "top",
+    "west": "left",
+    "east": "right",
 }
 
 _DEVICE = re.compile(r"\bmicro-?wave\b|\b(?:gas\s+)?knob\b|\bburner\b|\bstove\b|\bgas\b")
