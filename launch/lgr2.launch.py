@@ -29,6 +29,7 @@ ARGS = {
     "camera_rate_hz": "0.0",
     "sim": "true",
     "perception": "false",
+    "rt_priority": "0",
 }
 
 
@@ -51,6 +52,7 @@ def generate_launch_description() -> LaunchDescription:
                         "mode": c["mode"],
                         "seed": c["seed"],
                         "camera_rate_hz": c["camera_rate_hz"],
+                        "rt_priority": c["rt_priority"],
                     }
                 ],
             ),
@@ -80,6 +82,7 @@ def generate_launch_description() -> LaunchDescription:
                         "poses": c["poses"],
                         "watchdog_timeout": watchdog,
                         "subgoal_sync": subgoal_sync,
+                        "rt_priority": c["rt_priority"],
                         **sim_time,
                     }
                 ],

@@ -98,6 +98,7 @@ def graph_params(args: argparse.Namespace) -> dict[str, dict[str, object]]:
             "width": args.width,
             "height": args.height,
             "start_paused": args.evaluate > 0,
+            "rt_priority": args.rt_priority,
         },
         "language": {"task": args.task, "backend": args.backend},
         "planner": {"task": args.task, "policy": args.policy, "poses": args.poses, **sim_time},
@@ -107,6 +108,7 @@ def graph_params(args: argparse.Namespace) -> dict[str, dict[str, object]]:
             "poses": args.poses,
             "watchdog_timeout": 0.0 if lockstep else args.watchdog_timeout,
             "subgoal_sync": "stamp" if lockstep else "latest",
+            "rt_priority": args.rt_priority,
             **sim_time,
         },
     }
@@ -127,6 +129,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--height", type=int, default=480)
     parser.add_argument("--watchdog-timeout", type=float, default=0.1)
+    parser.add_argument(
+        "--rt-priority",
+        type=int,
+        default=0,
+        help="SCHED_FIFO priority of sim_bridge and controller (0: normal scheduling; needs CAP_SYS_NICE)",
+    )
     parser.add_argument("--evaluate", type=int, default=0, metavar="N", help="run N episodes, then shut down")
     parser.add_argument("--bag", default="", help="with --evaluate: the bag directory to record")
     parser.add_argument("--log-dir", default=None, help="one log file per node (default: stderr)")

@@ -201,6 +201,35 @@ def test_a_best_effort_arm_driver_is_reported_as_qos_incompatible(probe, procs) 
     probe.node.destroy_publisher(driver)
 
 
+def test_rt_priority_puts_every_thread_under_sched_fifo_or_says_why_not(procs) -> None:
+    import os
+
+    p = procs.node("controller", task="reach", rt_priority=5, watchdog_timeout=0.0)
+    wait_for(lambda: "rt_priority" in procs.log("controller"), 30, "the rt_priority report")
+    if "refused" in procs.log("controller"):  # no CAP_SYS_NICE here: reported, and still running
+        assert p.poll() is None
+        return
+    threads = os.listdir(f"/proc/{p.pid}/task")
+    assert len(threads) > 1  # the middleware's threads too, not just the executor's
+    assert all(os.sched_getscheduler(int(t)) == os.SCHED_FIFO for t in threads)
+    assert os.sched_getparam(p.pid).sched_priority == 5
+
+
+def test_bench_ros_prints_ticks_and_latency_percentiles() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "lgr2_ros.cli", "bench", "ros", "--seconds", "4", "--rt-priority", "0"],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        check=True,
+    ).stdout
+    d = json.loads(out.strip().splitlines()[-1])
+    assert d["lockstep_ticks_per_s"] > 25  # faster than real time, whatever the machine's load
+    assert 0 < d["latency_ms_p50"] <= d["latency_ms_p99"] <= d["latency_ms_max"] < 40
+    assert d["latency_samples"] >= 25 and d["latency_rt_priority"] == 0
+    assert d["gym_through_ros_steps_per_s"] > 0
+
+
 def test_watchdog_stops_motion_within_its_timeout(probe, procs) -> None:
     from sensor_msgs.msg import JointState
 
@@ -286,6 +315,35 @@ def test_sigint_to_the_evaluator_leaves_a_readable_bag(tmp_path, procs) -> None:
         assert n == reader.message_count > 0
         topics = {c.topic for c in reader.connections if c.msgcount}
     assert {names.EE_POSE, names.GRIPPER_CMD, names.STATUS, names.REWARD_PARAMS} <= topics
+
+
+def test_train_fine_tunes_through_the_graph_and_evaluate_runs_there(tmp_path) -> None:
+    """In-process for 300 steps, then the same run continued through a lockstep sim_bridge."""
+    run = tmp_path / "run"
+    base = [sys.executable, "-m", "lgr2_ros.cli"]
+    train = [*base, "train", "--task", "reach", "--algo", "sac", "--no-progress", "--no-tensorboard"]
+    train += ["--set", "warmup_steps=100", "--set", "eval_every_steps=100", "--set", "eval_episodes=2"]
+    subprocess.run([*train, "--steps", "300", "--out", str(run)], check=True, timeout=120)
+    line = subprocess.run(
+        [*train, "--steps", "500", "--out", str(run), "--through-ros", "--export", str(tmp_path / "policy")],
+        check=True,
+        timeout=180,
+        capture_output=True,
+        text=True,
+    ).stdout
+    assert json.loads(line.strip().splitlines()[-1])["steps"] == 500
+    rows = (run / "metrics.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 5  # header + one evaluation every 100 steps, in-process then graph
+    assert (run / "ros_logs" / "sim_bridge.log").exists()
+    ev = subprocess.run(
+        [*base, "evaluate", "--policy", str(tmp_path / "policy"), "--episodes", "2", "--through-ros"],
+        check=True,
+        timeout=120,
+        capture_output=True,
+        text=True,
+    ).stdout
+    result = json.loads(ev.strip().splitlines()[-1])
+    assert result["episodes"] == 2 and 0.0 <= result["success_rate"] <= 1.0
 
 
 EXECUTABLES = {

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import os
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -84,6 +85,24 @@ class Lgr2Node(Node):
                         level=1,
                     )
 
+    def use_realtime_priority(self, priority: int) -> None:
+        """SCHED_FIFO at ``priority`` (1-99; 0 keeps normal scheduling) for every thread of this process.
+
+        The control loop's latency on a busy machine is mostly waiting for a core: the executor
+        thread and the middleware's receive threads all need one per message. Real-time priority
+        is what arm drivers and ros2_control's controller manager use for that; refused (no
+        CAP_SYS_NICE or RLIMIT_RTPRIO) it is reported and the node runs on at normal priority.
+        """
+        if priority <= 0:
+            return
+        try:
+            for tid in os.listdir("/proc/self/task"):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+        except OSError as e:
+            self.status("rt_priority", f"SCHED_FIFO {priority} refused ({e}); normal priority", level=1)
+            return
+        self.status("rt_priority", f"SCHED_FIFO {priority} for all threads")
+
     def param(self, key: str) -> Any:
         return self.get_parameter(key).value
 
@@ -122,12 +141,17 @@ def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         # The start-up heap (imports, models) lives as long as the process: keeping it out of
         # the collector's full scans removes their pauses from the control loop's latency.
         gc.freeze()
+        if isinstance(node, Lgr2Node) and node.has_parameter("rt_priority"):
+            node.use_realtime_priority(int(node.param("rt_priority")))
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, RuntimeError) as e:  # bad parameters or inputs: say so, exit non-zero
-        print(f"{sys.argv[0]}: {e}", file=sys.stderr)
-        code = 2
+    except (ValueError, RuntimeError) as e:
+        if node is not None and not rclpy.ok():
+            pass  # SIGINT shut the context down while the executor was building its wait set
+        else:  # bad parameters or inputs: say so, exit non-zero
+            print(f"{sys.argv[0]}: {e}", file=sys.stderr)
+            code = 2
     finally:
         if node is not None:
             close = getattr(node, "close", None)

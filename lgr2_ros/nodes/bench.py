@@ -4,8 +4,11 @@ latency from a tick's state publication to the command answering it at 25 Hz rea
 Both runs bring up sim_bridge, language, planner and controller (scripted policy) as processes,
 send one instruction, and read the bridge's own ``stats`` on /lgr2/status: tick counts per
 ``stats_period`` (median over the windows) and the bridge-side latency percentiles (measured
-where the command is received, with the wall time of the same tick's publication). Last, the
-Gymnasium adapter's env steps per second through a lockstep bridge against the same task in-process.
+where the command is received, with the wall time of the same tick's publication), pooled over
+the steady-state windows. The realtime run is made twice: normal scheduling, and sim_bridge +
+controller under SCHED_FIFO ``--rt-priority`` (how an arm driver and a control loop run; the
+headline latency is that run's, the ``*_normal_sched`` keys the other). Last, the Gymnasium
+adapter's env steps per second through a lockstep bridge against the same task in-process.
 """
 
 from __future__ import annotations
@@ -36,12 +39,21 @@ INSTRUCTION = "pick up the block and hold it at x 1.35, y 0.80, z 0.55"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=12.0, help="measuring time per mode")
     parser.add_argument("--task", default="pick_place", choices=["pick_place", "maze", "bin"])
+    parser.add_argument(
+        "--rt-priority",
+        type=int,
+        default=20,
+        help="SCHED_FIFO priority of sim_bridge and controller in the realtime run (0: off)",
+    )
 
 
-def _measure(mode: str, seconds: float, task: str, log_dir: Path) -> list[dict[str, str]]:
-    graph = Graph(log_dir / mode)
-    sim = {"use_sim_time": mode == "lockstep"}
-    graph.start("sim_bridge", {"task": task, "mode": mode, "stats_period": 1.0})
+def _measure(
+    mode: str, seconds: float, task: str, log_dir: Path, rt_priority: int = 0
+) -> list[dict[str, str]]:
+    graph = Graph(log_dir / f"{mode}_{rt_priority}")
+    sim = {"use_sim_time": True}
+    rt = {"rt_priority": rt_priority}
+    graph.start("sim_bridge", {"task": task, "mode": mode, "stats_period": 1.0, **rt})
     graph.start("language", {"task": task})
     graph.start("planner", {"task": task, **sim})
     lockstep = mode == "lockstep"
@@ -51,6 +63,7 @@ def _measure(mode: str, seconds: float, task: str, log_dir: Path) -> list[dict[s
             "task": task,
             "watchdog_timeout": 0.0 if lockstep else 0.1,
             "subgoal_sync": "stamp" if lockstep else "latest",
+            **rt,
             **sim,
         },
     )
@@ -84,6 +97,10 @@ def _measure(mode: str, seconds: float, task: str, log_dir: Path) -> list[dict[s
         with lock:
             first = len(stats)
         time.sleep(seconds)
+        if rt_priority > 0:
+            normal = [n for n in ("sim_bridge", "controller") if not _is_fifo(graph.procs[n].pid)]
+            if normal:
+                raise RuntimeError(f"{normal} did not get SCHED_FIFO (see their logs): use --rt-priority 0")
         with lock:
             return stats[first:]
     finally:
@@ -123,12 +140,35 @@ def _adapter_steps_per_s(seconds: float, task: str, log_dir: Path) -> tuple[floa
     return through, in_process
 
 
+def _is_fifo(pid: int) -> bool:
+    return os.sched_getscheduler(pid) == os.SCHED_FIFO
+
+
+def _latency(windows: list[dict[str, str]]) -> dict[str, float | int | None]:
+    """Percentiles over the steady state: the windows after the first two (start-up, first
+    subgoal, first policy call), pooled sample by sample."""
+    lat = np.array([float(x) for w in windows[2:] for x in w.get("latency_ms_window", "").split(",") if x])
+    if not lat.size:
+        return {"latency_samples": 0}
+    out: dict[str, float | int | None] = {
+        f"latency_ms_p{q}": round(float(np.percentile(lat, q)), 3) for q in (50, 90, 99)
+    }
+    out["latency_ms_max"] = round(float(lat.max()), 3)
+    out["latency_samples"] = int(lat.size)
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     rclpy.init()
     try:
         with tempfile.TemporaryDirectory() as tmp:
             lock = _measure("lockstep", args.seconds, args.task, Path(tmp))
             real = _measure("realtime", args.seconds, args.task, Path(tmp))
+            real_rt = (
+                _measure("realtime", args.seconds, args.task, Path(tmp), args.rt_priority)
+                if args.rt_priority > 0
+                else []
+            )
             through, in_process = _adapter_steps_per_s(args.seconds / 2, args.task, Path(tmp))
     finally:
         rclpy.try_shutdown()
@@ -136,21 +176,15 @@ def run(args: argparse.Namespace) -> int:
         (int(b["ticks"]) - int(a["ticks"])) / (float(b["wall_s"]) - float(a["wall_s"]))
         for a, b in itertools.pairwise(lock)
     ][1:]  # the first window includes the start
-    # steady state: the windows after the first two (start-up, first subgoal, first policy call)
-    lat = np.array(
-        [float(x) for w in real[2:] for x in w.get("latency_ms_window", "").split(",") if x],
-    )
     tps = float(np.median(rates)) if rates else 0.0
     out = {
         "task": args.task,
         "lockstep_ticks_per_s": round(tps, 1),
         "lockstep_realtime_factor": round(tps * ws.CONTROL_DT, 2),
         "lockstep_windows": len(rates),
-        "latency_ms_p50": round(float(np.percentile(lat, 50)), 3) if lat.size else None,
-        "latency_ms_p90": round(float(np.percentile(lat, 90)), 3) if lat.size else None,
-        "latency_ms_p99": round(float(np.percentile(lat, 99)), 3) if lat.size else None,
-        "latency_ms_max": round(float(lat.max()), 3) if lat.size else None,
-        "latency_samples": int(lat.size),
+        **_latency(real_rt or real),
+        "latency_rt_priority": args.rt_priority if real_rt else 0,
+        **({f"{k}_normal_sched": v for k, v in _latency(real).items()} if real_rt else {}),
         "realtime_rate_hz": 1.0 / ws.CONTROL_DT,
         "gym_through_ros_steps_per_s": round(through, 1),
         "gym_in_process_steps_per_s": round(in_process, 1),

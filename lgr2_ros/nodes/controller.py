@@ -9,6 +9,7 @@ the state or the subgoal is older than ``watchdog_timeout`` s (0 disables it: in
 nothing moves without a command anyway); non-finite states, subgoals or policy outputs
 also give zero motion. ``fixed_velocity``
 (with ``use_fixed_velocity``) replaces the velocity part of the observation.
+``rt_priority`` > 0 runs the node under SCHED_FIFO (the control loop's latency, see README).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ DEFAULTS = {
     "max_speed": LimitConfig.max_speed,
     "max_accel": LimitConfig.max_accel,
     "watchdog_timeout": 0.1,
+    "rt_priority": 0,
     "watchdog_period": 0.02,
     "subgoal_sync": "latest",
     "use_fixed_velocity": False,

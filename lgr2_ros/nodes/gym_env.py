@@ -63,11 +63,16 @@ class RosGraphEnv(gym.Env):
 
     def __init__(self, task: str, timeout: float = 10.0) -> None:
         self.task, self.timeout = task, timeout
-        reference = lgr2_envs.make(task, width=16, height=16).unwrapped
+        wrapped = lgr2_envs.make(task, width=16, height=16)
+        reference = wrapped.unwrapped
+        self.spec = wrapped.spec  # the task's registration, so its TimeLimit (horizon) is known
         self.observation_space, self.action_space = reference.observation_space, reference.action_space
         self.distance_threshold = reference.distance_threshold
         self.compute_reward = reference.compute_reward
-        reference.close()
+        for name in ("subgoal_low", "subgoal_high"):  # the hierarchies' subgoal box
+            if hasattr(reference, name):
+                setattr(self, name, getattr(reference, name))
+        wrapped.close()
         self._own_context = not rclpy.ok()
         if self._own_context:
             rclpy.init()
@@ -154,3 +159,43 @@ class RosGraphEnv(gym.Env):
         self.node.destroy_node()
         if self._own_context:
             rclpy.try_shutdown()
+
+
+class _WithBridge(gym.Wrapper):
+    """Closing the env also stops the sim_bridge process it started."""
+
+    def __init__(self, env: gym.Env, graph: Any) -> None:
+        super().__init__(env)
+        self.graph = graph
+
+    def close(self) -> None:
+        try:
+            super().close()
+        finally:
+            self.graph.stop()
+
+
+def graph_env(
+    task: str, start_bridge: bool = True, log_dir: str | None = None, timeout: float = 60.0
+) -> gym.Env:
+    """The task through the graph, with the task's episode length (``lgr2 train --through-ros``).
+
+    ``start_bridge``: run a lockstep sim_bridge for it (closed with the env); without, the
+    state topics and the reset service must already be there (an arm driver in realtime).
+    """
+    from pathlib import Path
+
+    from lgr2_ros.bringup import Graph
+
+    graph = None
+    if start_bridge:
+        graph = Graph(Path(log_dir) if log_dir else None)
+        graph.start("sim_bridge", {"task": task, "mode": "lockstep"})
+    try:
+        env = RosGraphEnv(task, timeout=timeout)
+    except BaseException:
+        if graph is not None:
+            graph.stop()
+        raise
+    limited = gym.wrappers.TimeLimit(env, max_episode_steps=int(env.spec.max_episode_steps))
+    return _WithBridge(limited, graph) if graph is not None else limited

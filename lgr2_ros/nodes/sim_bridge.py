@@ -11,7 +11,8 @@ still when none arrived within ``cmd_timeout`` (what an arm driver does). mode
 deterministic and as fast as the graph; the pending tick is re-sent every
 ``lockstep_resend`` s of wall time while nobody answers.
 Services: /lgr2/sim/reset (Trigger, uses parameter ``seed`` then increments it; the
-answer's message is the episode JSON), /lgr2/sim/pause (SetBool).
+answer's message is the episode JSON), /lgr2/sim/pause (SetBool). ``rt_priority`` > 0 runs
+it under SCHED_FIFO, as an arm driver runs.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ DEFAULTS = {
     "lockstep_resend": 0.5,
     "start_paused": False,
     "stats_period": 1.0,
+    "rt_priority": 0,
 }
 
 

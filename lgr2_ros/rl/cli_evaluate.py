@@ -17,6 +17,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="RewardParams JSON: evaluate on its goal g* (reset option 'goal') instead of random goals",
     )
+    parser.add_argument(
+        "--through-ros",
+        action="store_true",
+        help="run the episodes through a lockstep sim_bridge it starts (observations as deployed)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -24,10 +29,22 @@ def run(args: argparse.Namespace) -> int:
     from lgr2_ros.rl.policy_io import PolicyLoadError, load_policy, read_metadata
     from lgr2_ros.rl.tasks import make_env
 
+    if args.through_ros and args.reward_params:
+        print(
+            "lgr2 evaluate: --reward-params sets the goal by a reset option, which does not travel "
+            "over the graph; publish the instruction to the graph instead (lgr2 bringup --evaluate)",
+            file=sys.stderr,
+        )
+        return 2
     try:
         meta = read_metadata(args.policy)
         task = meta["task"]
-        env = make_env(task)
+        if args.through_ros:
+            from lgr2_ros.nodes.gym_env import graph_env
+
+            env = graph_env(task)
+        else:
+            env = make_env(task)
         policy = load_policy(args.policy, env=env, task=task)
     except PolicyLoadError as exc:
         print(f"lgr2 evaluate: {exc}", file=sys.stderr)
@@ -38,6 +55,9 @@ def run(args: argparse.Namespace) -> int:
 
         g_star = RewardParams.from_json(Path(args.reward_params).read_text()).g_star()
         options = {"goal": g_star}
-    result = evaluate(env, policy, args.episodes, args.seed, options)
+    try:
+        result = evaluate(env, policy, args.episodes, args.seed, options)
+    finally:
+        env.close()
     print(json.dumps({"policy": str(args.policy), "task": task, "algorithm": meta["algorithm"], **result}))
     return 0

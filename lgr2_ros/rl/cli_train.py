@@ -40,6 +40,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--export", default=None, help="also copy the trained policy folder here, e.g. policies/<task>/<algo>"
     )
+    parser.add_argument(
+        "--through-ros",
+        action="store_true",
+        help="step the task through the ROS graph (a lockstep sim_bridge it starts) instead of in-process",
+    )
+    parser.add_argument(
+        "--no-bridge",
+        action="store_true",
+        help="with --through-ros: use the sim_bridge or arm driver already running",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-tensorboard", action="store_true", help="CSV metrics only")
 
@@ -72,6 +82,13 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit(f"lgr2 train: unknown --algo {args.algo!r}; choose from {sorted(ALGORITHMS)}")
     cfg = build_config(args)
     out = Path(args.out or f"runs/{args.task}/{args.algo}/seed{args.seed}")
+    factory = None
+    if args.through_ros:
+        from lgr2_ros.nodes.gym_env import graph_env
+
+        def factory():
+            return graph_env(args.task, start_bridge=not args.no_bridge, log_dir=str(out / "ros_logs"))
+
     trainer = Trainer(
         args.task,
         args.algo,
@@ -80,8 +97,12 @@ def run(args: argparse.Namespace) -> int:
         out,
         progress=not args.no_progress,
         tensorboard=not args.no_tensorboard,
+        env_factory=factory,
     )
-    result = trainer.train()
+    try:
+        result = trainer.train()
+    finally:
+        trainer.close()
     if args.export:
         dest = Path(args.export)
         if dest.exists():

@@ -482,7 +482,9 @@ class Hierarchical(Algorithm):
         return ep, (np.asarray(states) if snapshot else None)
 
     def collect_episode(self, env: gym.Env, seed: int, random_actions: bool) -> dict[str, float]:
-        record = not random_actions and not self.probe.ready and self.opts.drift_every > 0
+        # the drift probe re-simulates from saved MuJoCo states: not possible through a ROS graph
+        simulated = hasattr(env.unwrapped, "model")
+        record = simulated and not random_actions and not self.probe.ready and self.opts.drift_every > 0
         ep, states = self.run_episode(env, seed, random_actions, snapshot=record)
         if record:
             self.probe.record(seed, states, ep)

@@ -17,8 +17,10 @@ import math
 import os
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -97,6 +99,7 @@ class Trainer:
         out_dir: str | Path,
         progress: bool = True,
         tensorboard: bool = True,
+        env_factory: Callable[[], gym.Env] | None = None,
     ) -> None:
         self.task, self.algo_name, self.seed, self.cfg = task, algo, seed, cfg
         self.out = Path(out_dir)
@@ -104,8 +107,9 @@ class Trainer:
         self.progress, self.tensorboard = progress, tensorboard
         torch.set_num_threads(cfg.threads)
         torch.manual_seed(seed)
-        self.env = make_env(task)
-        self.eval_env = make_env(task)
+        # env_factory (e.g. the ROS graph): one environment; evaluations run between its episodes
+        self.env = env_factory() if env_factory is not None else make_env(task)
+        self.eval_env = self.env if env_factory is not None else make_env(task)
         self.algo: Algorithm = algorithm_class(algo)(self.env, task, cfg, seed)
         self.counters = {
             "steps": 0,
@@ -241,6 +245,11 @@ class Trainer:
             {"training_steps": c["steps"], "eval_success": self.last_eval.get("success_rate")},
         )
         return self.last_eval
+
+    def close(self) -> None:
+        self.env.close()
+        if self.eval_env is not self.env:
+            self.eval_env.close()
 
     def _log_row(self, rate: float, writer) -> dict:
         c = self.counters
