@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -154,4 +156,22 @@ def test_block_is_visible_where_the_camera_model_says() -> None:
     px = rgb[round(v), round(u)].astype(int)
     assert px[0] > 150 and px[1] < 90 and px[2] < 90, f"expected the red block at ({u:.0f},{v:.0f}), saw {px}"
     assert depth[round(v), round(u)] == pytest.approx(z, abs=0.03)
+    env.close()
+
+
+@pytest.mark.parametrize("task", ["maze", "pick_place", "bin", "reach", "kitchen"])
+def test_obs_layout_names_contiguous_slices_that_cover_the_observation(task) -> None:
+    env = lgr2_envs.make(task, width=16, height=16)
+    u = env.unwrapped
+    obs, _ = env.reset(seed=0)
+    spans = sorted(u.obs_layout.values())
+    assert spans[0][0] == 0 and spans[-1][1] == obs["observation"].shape[0]
+    assert all(a[1] == b[0] for a, b in itertools.pairwise(spans))
+    assert isinstance(u.goal_layout, str) and u.goal_layout
+    if "gripper_pos" in u.obs_layout:
+        a, b = u.obs_layout["gripper_pos"]
+        np.testing.assert_allclose(obs["observation"][a:b], u.grip_pos)
+    if u.goal_layout.startswith("block"):
+        a, b = u.obs_layout["block_pos"]
+        np.testing.assert_allclose(obs["observation"][a:b], obs["achieved_goal"])
     env.close()

@@ -81,7 +81,10 @@ def test_layout_file(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None
 def test_the_installed_entry_point() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "lgr2_ros.cli", "translate", "--task", "maze", "go to the bottom right room"],
-        capture_output=True, text=True, timeout=60, check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["room"] == "bottom_right"

@@ -28,8 +28,13 @@ def completion(content: Any, **message: Any) -> dict[str, Any]:
     return {
         "id": "chatcmpl-test",
         "object": "chat.completion",
-        "choices": [{"index": 0, "message": {"role": "assistant", "content": content, **message},
-                     "finish_reason": "stop"}],
+        "choices": [
+            {
+                "index": 0,
+                "message": {"role": "assistant", "content": content, **message},
+                "finish_reason": "stop",
+            }
+        ],
     }
 
 
@@ -45,8 +50,11 @@ class ChatServer:
             def do_POST(self) -> None:
                 body = self.rfile.read(int(self.headers.get("Content-Length", 0)))
                 server.requests.append((self.path, dict(self.headers), json.loads(body)))
-                status, payload, delay, headers = server.script.popleft() if server.script else (
-                    500, b'{"error": {"message": "script exhausted"}}', 0.0, {})
+                status, payload, delay, headers = (
+                    server.script.popleft()
+                    if server.script
+                    else (500, b'{"error": {"message": "script exhausted"}}', 0.0, {})
+                )
                 time.sleep(delay)
                 try:
                     self.send_response(status)
@@ -72,8 +80,15 @@ class ChatServer:
     def base_url(self) -> str:
         return f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
 
-    def answer(self, content: Any = None, status: int = 200, delay: float = 0.0, raw: bytes | None = None,
-               headers: dict[str, str] | None = None, **message: Any) -> None:
+    def answer(
+        self,
+        content: Any = None,
+        status: int = 200,
+        delay: float = 0.0,
+        raw: bytes | None = None,
+        headers: dict[str, str] | None = None,
+        **message: Any,
+    ) -> None:
         payload = raw if raw is not None else json.dumps(completion(content, **message)).encode()
         self.script.append((status, payload, delay, headers or {}))
 
@@ -102,8 +117,12 @@ def backend(server: ChatServer, **kw: Any) -> OpenAIBackend:
 def test_success_speaks_the_chat_completions_protocol(server: ChatServer, tmp_path: Path) -> None:
     server.answer(DESCRIPTION)
     server.answer(PROGRAM)
-    p = translate("pick_place", "hold the block at x 1.3 y 0.8 z 0.6", backend(server, api_key="sk-test"),
-                  cache=tmp_path)
+    p = translate(
+        "pick_place",
+        "hold the block at x 1.3 y 0.8 z 0.6",
+        backend(server, api_key="sk-test"),
+        cache=tmp_path,
+    )
     assert p.goal == [1.3, 0.8, 0.6] and (p.backend, p.model) == ("openai", "test-model")
     assert p.description == DESCRIPTION and "set_Gripper_Pos(1.3, 0.8, 0.6)" in p.program
     assert [r[0] for r in server.requests] == ["/v1/chat/completions"] * 2
@@ -187,7 +206,11 @@ def test_configuration_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> 
     b = make_backend("openai")
     assert isinstance(b, OpenAIBackend)
     assert (b.model, b.url, b.timeout, b.temperature) == (
-        "qwen2.5:0.5b", "http://127.0.0.1:11434/v1/chat/completions", 7.0, 0.0)
+        "qwen2.5:0.5b",
+        "http://127.0.0.1:11434/v1/chat/completions",
+        7.0,
+        0.0,
+    )
     monkeypatch.setenv("LGR2_OPENAI_TIMEOUT", "soon")
     with pytest.raises(BackendError, match="LGR2_OPENAI_TIMEOUT='soon' is not a number"):
         make_backend("openai")

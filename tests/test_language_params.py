@@ -14,8 +14,17 @@ from lgr2_ros.language.prompts import load_prompts
 
 LAYOUT = MazeLayout(11, 11, wall_col=5, wall_row=5, gates=((2, 5), (8, 5), (5, 2), (5, 8)))
 REQUIRED_KEYS = {
-    "goal", "task", "tolerance", "version", "backend", "model", "prompt_hash", "instruction", "waypoints",
-    "distance_weight", "waypoint_weight",
+    "goal",
+    "task",
+    "tolerance",
+    "version",
+    "backend",
+    "model",
+    "prompt_hash",
+    "instruction",
+    "waypoints",
+    "distance_weight",
+    "waypoint_weight",
 }
 
 
@@ -108,8 +117,12 @@ def test_maze_goal_checked_against_a_layout() -> None:
 @pytest.mark.parametrize("seed", range(20))
 def test_room_corner_cells_are_inside_their_room_for_any_layout(seed: int) -> None:
     layout = MazeLayout.random(np.random.default_rng(seed))
-    for words, room in [("bottom left", "bottom_left"), ("bottom right", "bottom_right"),
-                        ("top left", "top_left"), ("top right", "top_right")]:
+    for words, room in [
+        ("bottom left", "bottom_left"),
+        ("bottom right", "bottom_right"),
+        ("top left", "top_left"),
+        ("top right", "top_right"),
+    ]:
         p = translate("maze", f"go to the {words} room", layout=layout)
         assert p.room == room == layout.room_of(*p.goal_cell)
 

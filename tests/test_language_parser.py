@@ -201,11 +201,62 @@ def test_model_code_takes_the_single_fenced_block_only() -> None:
 
 
 _VOCAB = [
-    "reset_environment", "set_Gripper_Pos", "set_Goal_Cell", "generate_Bin", "place_Bin", "set_microwave_Pos",
-    "set_gas_Knob_Pos", "do_simulation", "import", "numpy", "as", "np", "os", "(", ")", ",", "-", "+", ".",
-    "=", "1", "0.5", "-0.88", "1e3", "'s'", "\n", " ", "#", "```", "```python", "[", "]", ":", "lambda",
-    "for", "in", "x_pos", "__import__", "exec", "*", "**", "{", "}", "\\", "\t", "if", "else", "yield",
-    "await", "async", "del", "global", "@", ";", "\x00", "\r",
+    "reset_environment",
+    "set_Gripper_Pos",
+    "set_Goal_Cell",
+    "generate_Bin",
+    "place_Bin",
+    "set_microwave_Pos",
+    "set_gas_Knob_Pos",
+    "do_simulation",
+    "import",
+    "numpy",
+    "as",
+    "np",
+    "os",
+    "(",
+    ")",
+    ",",
+    "-",
+    "+",
+    ".",
+    "=",
+    "1",
+    "0.5",
+    "-0.88",
+    "1e3",
+    "'s'",
+    "\n",
+    " ",
+    "#",
+    "```",
+    "```python",
+    "[",
+    "]",
+    ":",
+    "lambda",
+    "for",
+    "in",
+    "x_pos",
+    "__import__",
+    "exec",
+    "*",
+    "**",
+    "{",
+    "}",
+    "\\",
+    "\t",
+    "if",
+    "else",
+    "yield",
+    "await",
+    "async",
+    "del",
+    "global",
+    "@",
+    ";",
+    "\x00",
+    "\r",
 ]
 
 
@@ -238,9 +289,7 @@ def _programs(draw: st.DrawFn) -> tuple[str, list[tuple[str, tuple[float, ...]]]
     fns = list(APIS[task].values())
     calls = []
     for fn in draw(st.lists(st.sampled_from(fns), min_size=1, max_size=12)):
-        args = tuple(
-            float(draw(st.integers(-20, 20))) if p.integer else draw(_FINITE) for p in fn.params
-        )
+        args = tuple(float(draw(st.integers(-20, 20))) if p.integer else draw(_FINITE) for p in fn.params)
         calls.append((fn.name, args))
     return task, calls
 

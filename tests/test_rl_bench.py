@@ -9,8 +9,21 @@ from lgr2_ros.cli import main
 
 def test_bench_sac_reports_speed_and_flops(tmp_path, capsys) -> None:
     out = tmp_path / "bench.json"
-    args = ["bench", "sac", "--task", "reach", "--rounds", "1", "--block-episodes", "1", "--updates", "5",
-            "--no-ablation", "--out", str(out)]
+    args = [
+        "bench",
+        "sac",
+        "--task",
+        "reach",
+        "--rounds",
+        "1",
+        "--block-episodes",
+        "1",
+        "--updates",
+        "5",
+        "--no-ablation",
+        "--out",
+        str(out),
+    ]
     assert main(args) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     for key in ("ours_steps_per_s", "sb3_steps_per_s", "ratio_vs_sb3", "updates_per_s", "gflops_per_s"):

@@ -61,6 +61,8 @@ def test_train_evaluate_plot(tmp_path: Path, capsys) -> None:
     trained = last_json(capsys)
     assert trained["seed"] == 1 and trained["steps"] >= 200 and 0.0 <= trained["success_rate"] <= 1.0
     assert (exported / "metadata.json").is_file() and (run / "checkpoint.pt").is_file()
+    meta = json.loads((exported / "metadata.json").read_text())
+    assert meta["obs_layout"]["gripper_pos"] == [0, 3] and meta["goal_layout"].startswith("gripper")
 
     assert main(["evaluate", "--policy", str(exported), "--episodes", "3", "--seed", "7"]) == 0
     evaluated = last_json(capsys)

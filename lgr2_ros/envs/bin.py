@@ -22,6 +22,7 @@ _MIN_BLOCK_BIN_GAP = ws.BIN_INNER_HALF + ws.BIN_WALL + 2 * ws.BLOCK_HALF + 0.02
 
 class BinEnv(PickPlaceEnv):
     task_name: ClassVar[str] = "bin"
+    obs_layout: ClassVar[dict[str, list[int]]] = {**PickPlaceEnv.obs_layout, "bin_pos": [20, 23]}
     xml_file: ClassVar[str] = "bin.xml"
     distance_threshold: ClassVar[float] = 0.04
 

@@ -117,6 +117,7 @@ class KitchenEnv(CameraRenderMixin, GoalEnv, EzPickle):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 12}
     task_name = "kitchen"
+    goal_layout: ClassVar[str] = "joint values [microwave hinge, bottom knob, bottom burner slide]"
 
     def __init__(
         self,
@@ -188,6 +189,10 @@ class KitchenEnv(CameraRenderMixin, GoalEnv, EzPickle):
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float64)
         n_obs = 6 + 2 * N_ROBOT + (m.nq - N_ROBOT) + (m.nv - N_ROBOT)
+        sizes = {"ee_pos": 3, "ee_target": 3, "robot_qpos": N_ROBOT, "robot_qvel": N_ROBOT}
+        sizes |= {"object_qpos": m.nq - N_ROBOT, "object_qvel": m.nv - N_ROBOT}
+        ends = np.cumsum(list(sizes.values()))
+        self.obs_layout = {k: [int(e - n), int(e)] for (k, n), e in zip(sizes.items(), ends, strict=True)}
         goal_box = spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64)
         self.observation_space = spaces.Dict(
             {

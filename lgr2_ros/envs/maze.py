@@ -25,6 +25,8 @@ _HIDDEN_GROUP = 5  # not among the geom groups (0-2) a default scene renders
 
 class MazeEnv(FetchFrameEnv):
     task_name: ClassVar[str] = "maze"
+    obs_layout: ClassVar[dict[str, list[int]]] = {"gripper_pos": [0, 3], "wall_grid_row_major": [3, 124]}
+    goal_layout: ClassVar[str] = "gripper position xyz (m, world; z is the table's working height)"
     xml_file: ClassVar[str] = "maze.xml"
     distance_threshold: ClassVar[float] = 0.05
 

@@ -21,6 +21,17 @@ GRIPPER_START = np.array([1.30, 0.75, 0.52])
 
 class PickPlaceEnv(FetchFrameEnv):
     task_name: ClassVar[str] = "pick_place"
+    # named slices of the observation vector, written into exported policies' metadata
+    obs_layout: ClassVar[dict[str, list[int]]] = {
+        "gripper_pos": [0, 3],
+        "block_pos": [3, 6],
+        "block_rel_gripper": [6, 9],
+        "finger_opening": [9, 11],
+        "block_linvel": [11, 14],
+        "block_angvel": [14, 17],
+        "gripper_vel": [17, 20],
+    }
+    goal_layout: ClassVar[str] = "block position xyz (m, world)"
     xml_file: ClassVar[str] = "pick_place.xml"
     distance_threshold: ClassVar[float] = 0.05
 
@@ -90,6 +101,7 @@ class ReachEnv(PickPlaceEnv):
     """Move the gripper itself to the goal (the block stays where it is)."""
 
     task_name: ClassVar[str] = "reach"
+    goal_layout: ClassVar[str] = "gripper position xyz (m, world)"
 
     def _sample_goal(self) -> np.ndarray:
         xy = ws.TABLE_CENTER + self.np_random.uniform(-self.target_range, self.target_range, size=2)
