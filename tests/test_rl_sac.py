@@ -81,11 +81,28 @@ def test_polyak_update_is_the_convex_combination() -> None:
         torch.testing.assert_close(new, 0.9 * old + 0.1 * online)
 
 
+def test_td_target_uses_the_per_sample_discount_and_the_reward_floor() -> None:
+    torch.manual_seed(0)
+    cfg = small_cfg(bf16=False)
+    agent = SACAgent(OBS, G, A, cfg, reward_low=-3.0)
+    b = batch()
+    n = b.reward.shape[0]
+    b.discount = np.where(np.arange(n) % 2 == 0, 0.0, 1.0).astype(np.float32)
+    _, goal, _, reward, next_obs, discount = agent._tensors(b, batch(1))  # demo part: no discount
+    assert torch.equal(discount[:n], cfg.gamma * torch.from_numpy(b.discount))
+    assert torch.all(discount[n:] == torch.tensor(cfg.gamma, dtype=torch.float32))
+    nx = agent._inputs(next_obs, goal)
+    y = agent._target_q(nx, reward, discount, torch.tensor(0.1))
+    assert torch.equal(y[:n:2], reward[:n:2].clamp(-3.0 / (1 - cfg.gamma), 0.0))  # no bootstrap
+    assert agent.target_low == -3.0 / (1 - cfg.gamma)
+    assert SACAgent(OBS, G, A, cfg, reward_low=None).target_low == -float("inf")
+
+
 def test_actor_loss_sends_no_gradient_to_the_critic() -> None:
     torch.manual_seed(0)
     agent = SACAgent(OBS, G, A, small_cfg(bf16=False))
     b = batch()
-    obs, goal, act, _, _ = agent._tensors(b, None)
+    obs, goal, act, _, _, _ = agent._tensors(b, None)
     x = agent._inputs(obs, goal)
     q = agent.critic(x, act)
     loss, *_ = agent._actor_loss(x, act, q, torch.tensor(0.1), 0)

@@ -35,7 +35,7 @@ from lgr2_ros.rl.algorithm import Algorithm
 from lgr2_ros.rl.config import Config
 from lgr2_ros.rl.demos import collect_demonstrations, demo_arrays, demo_buffer
 from lgr2_ros.rl.high_replay import SCORE_ON, HighReplay, HighRows
-from lgr2_ros.rl.replay import Batch, EpisodeReplay, RewardFn, env_reward_fn
+from lgr2_ros.rl.replay import EpisodeReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.rollout import Episode
 from lgr2_ros.rl.sac import METRICS, SACAgent
 from lgr2_ros.rl.tasks import horizon
@@ -113,30 +113,6 @@ class SubgoalSpace:
     def action(self, subgoal: np.ndarray) -> np.ndarray:
         """Achieved goals -> the higher-level action that asks for them (HAC's hindsight action)."""
         return np.clip(subgoal, self.low, self.high)[..., self.free]
-
-
-class HighLevelSAC(SACAgent):
-    """SAC with a per-sample discount (HAC's penalty rows do not bootstrap) and a reward floor.
-
-    ``reward_low`` is the most negative reward of one higher-level step (-k for summed
-    lower rewards, -1 for sparse r_phi): TD targets are clipped to [reward_low / (1 - gamma), 0];
-    None leaves them unclipped below.
-    """
-
-    def __init__(self, obs_dim, goal_dim, act_dim, cfg: Config, low, high, reward_low: float | None) -> None:
-        super().__init__(obs_dim, goal_dim, act_dim, cfg, low, high)
-        self.target_low = -float("inf") if reward_low is None else reward_low / (1.0 - cfg.gamma)
-
-    def update(self, batch: Batch, demo: Batch | None = None) -> torch.Tensor:
-        self._discount = torch.from_numpy(self.cfg.gamma * batch.discount.astype(np.float32))
-        return super().update(batch, demo)
-
-    def _target_q(self, nx: torch.Tensor, reward: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
-        with torch.no_grad():
-            na, nlogp, _ = self.actor(nx)
-            tq = self.critic_target(nx, na).min(0).values.float() - alpha * nlogp.float()
-            y = reward + self._discount * tq
-            return y.clamp(self.target_low, 0.0) if self.cfg.clip_target else y
 
 
 def explore(
@@ -341,7 +317,7 @@ class Hierarchical(Algorithm):
             cfg.relabel_k,
         )
         n_free = int(self.space.free.sum())
-        self.high = HighLevelSAC(
+        self.high = SACAgent(
             self.obs_dim,
             self.goal_dim,
             n_free,

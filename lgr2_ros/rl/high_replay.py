@@ -41,11 +41,6 @@ class HighRows:
     fixed: np.ndarray  # (R,) bool, keep the stored reward and goal (never relabeled)
 
 
-@dataclass
-class HighBatch(Batch):
-    discount: np.ndarray
-
-
 class HighReplay:
     def __init__(
         self,
@@ -102,7 +97,7 @@ class HighReplay:
     def end_tick(self, ep: np.ndarray, segment: np.ndarray) -> np.ndarray:
         return np.minimum((segment + 1) * self.k, self.length[ep])
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> HighBatch:
+    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
         if self.size == 0:
             raise RuntimeError("sampling from an empty higher-level replay buffer")
         ep = rng.integers(0, self.size, batch_size)
@@ -121,7 +116,7 @@ class HighReplay:
             point = self.ag[ep, end] if self.score_on == "reached" else self.subgoal[ep, row]
             scored = np.asarray(self.reward_fn(point, goal), np.float32)
             reward = np.where(fixed, reward, scored)
-        return HighBatch(
+        return Batch(
             obs=self.obs[ep, row],
             goal=goal,
             action=self.action[ep, row],

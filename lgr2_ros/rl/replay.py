@@ -39,6 +39,9 @@ class Batch:
     episode: np.ndarray
     t: np.ndarray
     goal_t: np.ndarray
+    # Per-sample discount factor on gamma (0: the row does not bootstrap, e.g. HAC's penalties);
+    # None is 1 everywhere.
+    discount: np.ndarray | None = None
 
 
 class EpisodeReplay:

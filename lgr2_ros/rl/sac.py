@@ -60,7 +60,11 @@ class SACAgent:
         cfg: Config,
         action_low: np.ndarray | None = None,
         action_high: np.ndarray | None = None,
+        reward_low: float | None = -1.0,
     ) -> None:
+        """``reward_low``: the most negative reward of one step (-1 for the sparse rewards, -k for
+        k summed lower-level rewards); TD targets are clipped to [reward_low / (1 - gamma), 0]
+        with ``clip_target``, and None leaves them unclipped below."""
         self.cfg = cfg
         self.obs_dim, self.goal_dim, self.act_dim = obs_dim, goal_dim, act_dim
         low = np.full(act_dim, -1.0) if action_low is None else np.asarray(action_low, np.float64)
@@ -92,7 +96,7 @@ class SACAgent:
             raise ValueError(f"unknown update_mode {cfg.update_mode!r}")
         self._online = critic_p
         self._target = list(self.critic_target.parameters())
-        self.target_low = -1.0 / (1.0 - cfg.gamma)
+        self.target_low = -float("inf") if reward_low is None else reward_low / (1.0 - cfg.gamma)
         self.updates = 0
         self._fused_losses = torch.compile(self._losses) if cfg.compile else self._losses
 
@@ -131,13 +135,17 @@ class SACAgent:
         act = (cat("action").double() - torch.from_numpy(self.action_bias)) / torch.from_numpy(
             self.action_scale
         )
-        return cat("obs"), cat("goal"), act.float(), cat("reward"), cat("next_obs")
+        ones = [np.ones(p.reward.shape[0], np.float32) if p.discount is None else p.discount for p in parts]
+        discount = self.cfg.gamma * torch.from_numpy(np.concatenate(ones).astype(np.float32))
+        return cat("obs"), cat("goal"), act.float(), cat("reward"), cat("next_obs"), discount
 
-    def _target_q(self, nx: torch.Tensor, reward: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
+    def _target_q(
+        self, nx: torch.Tensor, reward: torch.Tensor, discount: torch.Tensor, alpha: torch.Tensor
+    ) -> torch.Tensor:
         with torch.no_grad():
             na, nlogp, _ = self.actor(nx)
             tq = self.critic_target(nx, na).min(0).values.float() - alpha * nlogp.float()
-            y = reward + self.cfg.gamma * tq
+            y = reward + discount * tq
             return y.clamp(self.target_low, 0.0) if self.cfg.clip_target else y
 
     def _critic_loss(self, x, act, y) -> tuple[torch.Tensor, torch.Tensor]:
@@ -165,12 +173,12 @@ class SACAgent:
     def _alpha_loss(self, logp: torch.Tensor) -> torch.Tensor:
         return -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
 
-    def _losses(self, obs, goal, act, reward, next_obs, n_demo: int):
+    def _losses(self, obs, goal, act, reward, next_obs, discount, n_demo: int):
         """All losses of one fused update; returns (total loss, metrics)."""
         alpha = self.log_alpha.detach().exp()
         x, nx = self._inputs(obs, goal), self._inputs(next_obs, goal)
         with self._autocast():
-            y = self._target_q(nx, reward, alpha)
+            y = self._target_q(nx, reward, discount, alpha)
             critic_loss, q = self._critic_loss(x, act, y)
             actor_loss, logp, bc_loss, bc_fraction = self._actor_loss(x, act, q, alpha, n_demo)
             total = critic_loss + actor_loss
@@ -181,25 +189,25 @@ class SACAgent:
 
     def update(self, batch: Batch, demo: Batch | None = None) -> torch.Tensor:
         """One gradient step; returns the metrics named in ``METRICS`` as one tensor (no host sync)."""
-        obs, goal, act, reward, next_obs = self._tensors(batch, demo)
+        obs, goal, act, reward, next_obs, discount = self._tensors(batch, demo)
         n_demo = 0 if demo is None else demo.obs.shape[0]
         if self.cfg.update_mode == "fused":
-            total, metrics = self._fused_losses(obs, goal, act, reward, next_obs, n_demo)
+            total, metrics = self._fused_losses(obs, goal, act, reward, next_obs, discount, n_demo)
             opt = self.optimizers[0]
             opt.zero_grad(set_to_none=True)
             total.backward()
             opt.step()
         else:
-            metrics = self._sequential_update(obs, goal, act, reward, next_obs, n_demo)
+            metrics = self._sequential_update(obs, goal, act, reward, next_obs, discount, n_demo)
         self.soft_update()
         self.updates += 1
         return metrics
 
-    def _sequential_update(self, obs, goal, act, reward, next_obs, n_demo: int) -> torch.Tensor:
+    def _sequential_update(self, obs, goal, act, reward, next_obs, discount, n_demo: int) -> torch.Tensor:
         alpha = self.log_alpha.detach().exp()
         x, nx = self._inputs(obs, goal), self._inputs(next_obs, goal)
         with self._autocast():
-            y = self._target_q(nx, reward, alpha)
+            y = self._target_q(nx, reward, discount, alpha)
             critic_loss, q = self._critic_loss(x, act, y)
         self.optimizers[0].zero_grad(set_to_none=True)
         critic_loss.backward()
