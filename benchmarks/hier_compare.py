@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import shutil
 import subprocess
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -89,6 +90,10 @@ def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
         "steps": rows[-1]["step"],
         "final_success": success[-1],
         "best_success": max(success),
+        "first_step_success_ge_0.5": next(
+            (r["step"] for r, v in zip(rows, success, strict=True) if v >= 0.5), ""
+        ),
+        "steps_per_s": mean("steps_per_s"),
         "subgoal_distance": mean("train/subgoal_distance"),
         "hi_reward_drift": mean("train/hi_reward_drift"),
     }
@@ -140,6 +145,12 @@ def main() -> None:
         writer = csv.DictWriter(f, list(summary[0]))
         writer.writeheader()
         writer.writerows(summary)
+    for t, a, sd in grid:  # the per-run CSVs travel with the results (checkpoints stay in runs/)
+        src = runs / t / a / f"seed{sd}" / "metrics.csv"
+        dest = results / t / a / f"seed{sd}" / "metrics.csv"
+        if src.resolve() != dest.resolve():
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dest)
     for task in args.tasks:
         plot(
             [runs / task / a / f"seed{s}" for a in args.algos for s in args.seeds],
