@@ -42,8 +42,10 @@ setup(
     entry_points={
         "console_scripts": [
             "lgr2 = lgr2_ros.cli:main",
-            *(f"{n} = lgr2_ros.nodes.{n}:main"
-              for n in ("sim_bridge", "perception", "language", "planner", "controller", "evaluate")),
+            *(
+                f"{n} = lgr2_ros.nodes.{n}:main"
+                for n in ("sim_bridge", "perception", "language", "planner", "controller", "evaluate")
+            ),
         ],
     },
 )

@@ -35,6 +35,7 @@ def test_limiter_bounds_speed_and_acceleration_for_any_input() -> None:
 
 def test_limiter_passes_small_commands_unchanged_and_stop_holds_the_gripper() -> None:
     lim = CommandLimiter()
+    assert lim.stop().tolist() == [0.0, 0.0, 0.0, 1.0]  # before any command: open, as episodes start
     out, reasons = lim.limit(np.array([0.1, 0.0, -0.1, -1.0]))
     assert reasons == [] and np.allclose(out, [0.1, 0.0, -0.1, -1.0])
     assert lim.stop().tolist() == [0.0, 0.0, 0.0, -1.0]

@@ -39,7 +39,7 @@ class CommandLimiter:
 
     def reset(self) -> None:
         self.velocity = np.zeros(3)
-        self.grip = -1.0
+        self.grip = 1.0  # open, as every episode starts: a stop before any command must not close it
 
     def velocity_of(self, action: np.ndarray) -> np.ndarray:
         c = self.config
