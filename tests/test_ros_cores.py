@@ -83,6 +83,9 @@ def test_latest_pairing_answers_at_once_with_a_recent_subgoal_and_waits_without_
     assert s.stamp_ns == 60 and sg.tolist() == [2, 2, 2]
     p.reset()
     assert p.add_state(_state(70)) is None  # a new episode forgets the old subgoal
+    for t in range(80, 80 + 10 * 200, 10):  # no planner for 200 ticks: bounded memory
+        p.add_state(_state(t))
+    assert len(p._states) == SubgoalPairing.PENDING
     with pytest.raises(ValueError, match="subgoal_sync"):
         SubgoalPairing("newest", 15)
 

@@ -40,6 +40,8 @@ class SubgoalPairing:
     recent subgoal, e.g. the goal was dropped, the tick waits as in ``stamp``).
     """
 
+    PENDING = 64  # unanswered ticks kept per kind (no planner for a while must not grow memory)
+
     def __init__(self, mode: str, max_lag_ns: int) -> None:
         if mode not in ("stamp", "latest"):
             raise ValueError(f"subgoal_sync must be stamp or latest, got {mode!r}")
@@ -55,7 +57,7 @@ class SubgoalPairing:
     def add_state(self, s: Snapshot) -> tuple[Snapshot, np.ndarray] | None:
         if s.stamp_ns < self.answered:
             return None
-        self._states[s.stamp_ns] = s
+        _put(self._states, s.stamp_ns, s, self.PENDING)
         if self.mode == "latest" and self._latest is not None and s.stamp_ns != self.answered:
             t, sg = self._latest
             if 0 <= s.stamp_ns - t <= self.max_lag_ns:
@@ -67,7 +69,7 @@ class SubgoalPairing:
             self._latest = (stamp_ns, subgoal)
         if stamp_ns < self.answered:
             return None
-        self._subgoals[stamp_ns] = subgoal
+        _put(self._subgoals, stamp_ns, subgoal, self.PENDING)
         return self._match(stamp_ns)
 
     def is_repeat(self, stamp_ns: int) -> bool:
@@ -87,3 +89,9 @@ class SubgoalPairing:
                 del d[old]
         self.answered = stamp
         return s, subgoal
+
+
+def _put(d: dict, key: int, value: object, keep: int) -> None:
+    d[key] = value
+    if len(d) > keep:
+        del d[min(d)]
