@@ -46,7 +46,6 @@ class Lgr2Node(Node):
         self._status_pub = self.create_publisher(
             convert.DiagnosticArray, names.STATUS, for_topic(names.STATUS)
         )
-
         self.create_timer(self.QOS_AUDIT_PERIOD, self._audit_qos)
 
     def create_subscription(self, *args: Any, **kw: Any) -> Subscription:

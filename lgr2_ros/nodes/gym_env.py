@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -27,6 +28,7 @@ from std_srvs.srv import SetBool, Trigger
 import lgr2_ros.envs as lgr2_envs
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.bringup import Graph
 from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot
 from lgr2_ros.nodes._common import Lgr2Node
@@ -183,10 +185,6 @@ def graph_env(
     ``start_bridge``: run a lockstep sim_bridge for it (closed with the env); without, the
     state topics and the reset service must already be there (an arm driver in realtime).
     """
-    from pathlib import Path
-
-    from lgr2_ros.bringup import Graph
-
     graph = None
     if start_bridge:
         graph = Graph(Path(log_dir) if log_dir else None)
