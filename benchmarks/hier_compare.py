@@ -24,13 +24,15 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from lgr2_ros.rl.config import parse_overrides
+
 METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
 TASKS = ("maze", "pick_place")
 DEMO_TASKS = ("pick_place", "bin", "kitchen")
 EASY = {"hidden": 64, "batch_size": 128, "warmup_steps": 300}
 
 
-def train(task: str, algo: str, seed: int, steps: int, preset: str, runs: Path) -> dict:
+def train(task: str, algo: str, seed: int, steps: int, preset: str, runs: Path, overrides: dict) -> dict:
     import torch
 
     from lgr2_ros.rl.config import make_config
@@ -47,6 +49,7 @@ def train(task: str, algo: str, seed: int, steps: int, preset: str, runs: Path) 
             "eval_every_steps": max(steps // 20, 1000),
             "eval_episodes": 20,
             "checkpoint_every_steps": max(steps // 10, 2000),
+            **overrides,
         },
     )
     out = runs / task / algo / f"seed{seed}"
@@ -122,12 +125,20 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--steps", type=int, default=100_000)
     p.add_argument("--preset", default="cpu")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config override for every run, YAML-typed (repeatable), e.g. --set utd=0.1",
+    )
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--runs", default="runs/compare")
     p.add_argument("--results", default="results/hier_compare")
     p.add_argument("--report", action="store_true", help="no training: summary and plots of existing runs")
     args = p.parse_args()
     runs, results = Path(args.runs), Path(args.results)
+    overrides = parse_overrides(args.set)
     results.mkdir(parents=True, exist_ok=True)
     grid = [(t, a, s) for t in args.tasks for a in args.algos for s in args.seeds]
     if args.report:
@@ -137,7 +148,7 @@ def main() -> None:
             futures = [
                 pool.submit(train_easy, a, s, args.steps, runs)
                 if t == "easy_maze"
-                else pool.submit(train, t, a, s, args.steps, args.preset, runs)
+                else pool.submit(train, t, a, s, args.steps, args.preset, runs, overrides)
                 for t, a, s in grid
             ]
             summary = [f.result() for f in futures]

@@ -6,7 +6,7 @@ import pytest
 
 from lgr2_ros.rl import algorithm
 from lgr2_ros.rl.algorithm import algorithm_class, register_algorithm
-from lgr2_ros.rl.config import load_config, make_config, save_config
+from lgr2_ros.rl.config import load_config, make_config, parse_overrides, save_config
 
 
 def test_paper_preset_is_appendix_a1() -> None:
@@ -32,6 +32,15 @@ def test_yaml_round_trip_and_overrides(tmp_path) -> None:
         load_config(path)
     with pytest.raises(ValueError, match="preset"):
         make_config("gpu")
+
+
+def test_cli_overrides_are_yaml_typed() -> None:
+    got = parse_overrides(["utd=0.1", "demo_episodes=1", "bf16=false", "extra={k: 5, rphi_on: reached}"])
+    assert got == {"utd": 0.1, "demo_episodes": 1, "bf16": False, "extra": {"k": 5, "rphi_on": "reached"}}
+    assert make_config("cpu", got).extra == {"k": 5, "rphi_on": "reached"}
+    for bad in ("utd", "=0.1"):
+        with pytest.raises(ValueError, match="KEY=VALUE"):
+            parse_overrides([bad])
 
 
 def test_algorithm_registry_is_open(monkeypatch) -> None:

@@ -8,7 +8,7 @@ import shutil
 from pathlib import Path
 
 from lgr2_ros.rl.algorithm import ALGORITHMS
-from lgr2_ros.rl.config import PRESETS, load_config, make_config
+from lgr2_ros.rl.config import PRESETS, load_config, make_config, parse_overrides
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,15 +55,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def build_config(args: argparse.Namespace):
-    import yaml
-
     cfg = load_config(args.config, args.preset) if args.config else make_config(args.preset)
-    overrides = cfg.to_dict()
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"lgr2 train: --set expects KEY=VALUE, got {item!r}")
-        overrides[key] = yaml.safe_load(value)
+    try:
+        overrides = cfg.to_dict() | parse_overrides(args.set)
+    except ValueError as e:
+        raise SystemExit(f"lgr2 train: {e}") from e
     if args.steps is not None:
         overrides["total_steps"] = args.steps
     if args.reward_params:

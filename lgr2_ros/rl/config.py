@@ -101,6 +101,17 @@ PRESETS: dict[str, dict] = {
 }
 
 
+def parse_overrides(items: list[str]) -> dict:
+    """``KEY=VALUE`` strings (the CLI's ``--set``) -> a dict of YAML-typed values."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
 def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
     """A preset with ``overrides`` applied; unknown keys are an error, not silently ignored."""
     if preset not in PRESETS:
