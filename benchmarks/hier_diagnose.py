@@ -1,0 +1,95 @@
+"""What a trained two-level policy does, segment by segment: does the higher level decompose the task?
+
+Runs an exported hierarchical policy (``policies/<task>/<algo>`` or a run's ``policy/``) on the
+trainer's seeded evaluation episodes and reports, over all k-tick segments: how far each
+subgoal is from the final goal g* (near 0: the higher level only passes g* on, and the
+hierarchy is a flat goal-conditioned policy in disguise), how far it asks the lower level to
+go, and how often the lower level gets there (within the task's eps), by requested distance.
+
+    .venv/bin/python benchmarks/hier_diagnose.py runs/compare_u01/maze/lgr2/seed0/policy --task maze
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from lgr2_ros.rl import hierarchy, policy_io
+from lgr2_ros.rl.tasks import make_env
+from lgr2_ros.rl.trainer import EVAL_SEED
+
+BINS = (0.0, 0.05, 0.1, 0.2, 0.4, np.inf)
+
+
+def diagnose(folder: Path, task: str, episodes: int) -> dict:
+    env = make_env(task)
+    policy = policy_io.load_policy(folder, env=env, task=task)
+    if not isinstance(policy, hierarchy.HierarchicalPolicy):
+        raise SystemExit(f"{folder} is not a hierarchical policy")
+    eps = float(env.unwrapped.distance_threshold)
+    asked, missed, to_goal, successes = [], [], [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=EVAL_SEED + i)
+        policy.reset()
+        done, t, info = False, 0, {}
+        while not done:
+            if t % policy.k == 0:
+                subgoal, start = policy.subgoal(obs), obs["achieved_goal"].copy()
+                asked.append(np.linalg.norm(subgoal - start))
+                to_goal.append(np.linalg.norm(subgoal - obs["desired_goal"]))
+            obs, _, terminated, truncated, info = env.step(policy.low(obs["observation"], subgoal))
+            t += 1
+            done = terminated or truncated
+            if t % policy.k == 0 or done:
+                missed.append(np.linalg.norm(obs["achieved_goal"] - subgoal))
+        successes.append(float(info.get("is_success", 0.0)))
+    asked, missed, to_goal = map(np.asarray, (asked, missed, to_goal))
+    by_distance = []
+    for lo, hi in itertools.pairwise(BINS):
+        m = (asked >= lo) & (asked < hi)
+        if m.any():
+            by_distance.append(
+                {
+                    "asked_m": [lo, None if np.isinf(hi) else hi],
+                    "segments": int(m.sum()),
+                    "reached_fraction": round(float(np.mean(missed[m] <= eps)), 3),
+                    "mean_miss_m": round(float(missed[m].mean()), 4),
+                }
+            )
+    return {
+        "policy": str(folder),
+        "task": task,
+        "episodes": episodes,
+        "success_rate": float(np.mean(successes)),
+        "segments": int(asked.size),
+        "eps_m": eps,
+        "subgoal_goal_distance_mean_m": round(float(to_goal.mean()), 4),
+        "subgoal_at_goal_fraction": round(float(np.mean(to_goal <= eps)), 3),
+        "asked_distance_mean_m": round(float(asked.mean()), 4),
+        "reached_fraction": round(float(np.mean(missed <= eps)), 3),
+        "by_asked_distance": by_distance,
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("policy", nargs="+", type=Path, help="exported hierarchical policy folders")
+    p.add_argument("--task", required=True)
+    p.add_argument("--episodes", type=int, default=30)
+    p.add_argument("--out", type=Path, default=None, help="also write the JSON lines here")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    lines = [json.dumps(diagnose(f, args.task, args.episodes)) for f in args.policy]
+    print("\n".join(lines))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
