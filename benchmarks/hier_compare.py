@@ -7,11 +7,13 @@ lower level for the hierarchies, at the only level for l2r). Then one ``lgr2 plo
 task and ``<results>/summary.csv`` (final and best success per run, mean subgoal distance
 and reward drift where the method has them). Budget: ``--steps`` environment steps per
 run; ``easy_maze`` is the learning test's maze (30 ticks, 64-wide nets) through
-``hier_bench.train_loop``. The cpu preset runs ~20-40 steps/s per core for the two-level methods, so the full
-6 x 2 x 3 grid at 100k steps is ~2 days of one core: run slices with --algos/--tasks/--seeds
-and ``--jobs`` processes.
+``hier_bench.train_loop``. ``--set KEY=VALUE`` overrides the config of every run: at the cpu
+preset's UTD 1 the two-level methods train ~70 steps/s alone on one core (20-35 when runs
+share the box); with ``--set utd=0.1`` (the paper's regime: 10 batches per episode) ~360, so
+a 300k-step maze run is ~15 min. Run slices with --algos/--tasks/--seeds (resumable) and
+``--jobs`` processes; ``--report`` rebuilds the summary and figures from the runs.
 
-    .venv/bin/python benchmarks/hier_compare.py --steps 100000 --jobs 2
+    .venv/bin/python benchmarks/hier_compare.py --tasks maze --steps 300000 --set utd=0.1 --jobs 2
 """
 
 from __future__ import annotations
@@ -32,7 +34,20 @@ DEMO_TASKS = ("pick_place", "bin", "kitchen")
 EASY = {"hidden": 64, "batch_size": 128, "warmup_steps": 300}
 
 
-def train(task: str, algo: str, seed: int, steps: int, preset: str, runs: Path, overrides: dict) -> dict:
+def parse_method(spec: str) -> tuple[str, dict]:
+    """``lgr2`` or ``lgr2:rphi_on=reached,subgoal_radius=0.1`` -> (algorithm, cfg.extra options);
+    a variant's runs live in ``<runs>/<task>/<spec with ':' and ',' as '+'>/seed<N>``."""
+    algo, _, options = spec.partition(":")
+    if algo not in METHODS:
+        raise SystemExit(f"hier_compare: unknown method {algo!r} in {spec!r}; choose from {METHODS}")
+    return algo, parse_overrides(options.split(",")) if options else {}
+
+
+def run_name(spec: str) -> str:
+    return spec.replace(":", "+").replace(",", "+")
+
+
+def train(task: str, spec: str, seed: int, steps: int, preset: str, runs: Path, overrides: dict) -> dict:
     import torch
 
     from lgr2_ros.rl.config import make_config
@@ -41,6 +56,7 @@ def train(task: str, algo: str, seed: int, steps: int, preset: str, runs: Path, 
 
     register()
     torch.set_num_threads(1)
+    algo, options = parse_method(spec)
     cfg = make_config(
         preset,
         {
@@ -50,14 +66,15 @@ def train(task: str, algo: str, seed: int, steps: int, preset: str, runs: Path, 
             "eval_episodes": 20,
             "checkpoint_every_steps": max(steps // 10, 2000),
             **overrides,
+            "extra": {**overrides.get("extra", {}), **options},
         },
     )
-    out = runs / task / algo / f"seed{seed}"
+    out = runs / task / run_name(spec) / f"seed{seed}"
     Trainer(task, algo, seed, cfg, out, progress=False, tensorboard=False).train()
-    return summarise(out / "metrics.csv", task, algo, seed)
+    return summarise(out / "metrics.csv", task, spec, seed)
 
 
-def train_easy(algo: str, seed: int, steps: int, runs: Path) -> dict:
+def train_easy(spec: str, seed: int, steps: int, runs: Path) -> dict:
     """The easy maze (``hier_bench.EasyMaze``) with the learning test's settings, for every method."""
     import torch
 
@@ -68,13 +85,14 @@ def train_easy(algo: str, seed: int, steps: int, runs: Path) -> dict:
     register()
     torch.set_num_threads(1)
     torch.manual_seed(seed)
+    algo, options = parse_method(spec)
     hierarchical = algo not in ("dac", "l2r")
-    extra = {"k": 5, "high_updates_ratio": 0.5} if hierarchical else {}
+    extra = {"k": 5, "high_updates_ratio": 0.5, **options} if hierarchical else options
     cfg = make_config("cpu", {**EASY, "total_steps": steps, "extra": extra})
     env, eval_env = easy_maze(), easy_maze()
-    out = runs / "easy_maze" / algo / f"seed{seed}" / "metrics.csv"
+    out = runs / "easy_maze" / run_name(spec) / f"seed{seed}" / "metrics.csv"
     train_loop(algorithm_class(algo)(env, "maze", cfg, seed), env, eval_env, seed, steps, 600, csv_path=out)
-    return summarise(out, "easy_maze", algo, seed)
+    return summarise(out, "easy_maze", spec, seed)
 
 
 def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
@@ -120,7 +138,14 @@ def plot(run_dirs: list[Path], out: Path, title: str) -> None:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--algos", nargs="+", default=list(METHODS), choices=METHODS)
+    p.add_argument(
+        "--algos",
+        nargs="+",
+        default=list(METHODS),
+        metavar="METHOD[:OPTION=VALUE,...]",
+        help=f"methods ({', '.join(METHODS)}), each optionally with cfg.extra options, "
+        "e.g. lgr2:rphi_on=reached",
+    )
     p.add_argument("--tasks", nargs="+", default=list(TASKS), help="maze, pick_place, ... or easy_maze")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--steps", type=int, default=100_000)
@@ -139,10 +164,14 @@ def main() -> None:
     args = p.parse_args()
     runs, results = Path(args.runs), Path(args.results)
     overrides = parse_overrides(args.set)
+    for spec in args.algos:
+        parse_method(spec)
     results.mkdir(parents=True, exist_ok=True)
     grid = [(t, a, s) for t in args.tasks for a in args.algos for s in args.seeds]
     if args.report:
-        summary = [summarise(runs / t / a / f"seed{s}" / "metrics.csv", t, a, s) for t, a, s in grid]
+        summary = [
+            summarise(runs / t / run_name(a) / f"seed{s}" / "metrics.csv", t, a, s) for t, a, s in grid
+        ]
     else:
         with ProcessPoolExecutor(args.jobs) as pool:
             futures = [
@@ -157,14 +186,14 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(summary)
     for t, a, sd in grid:  # the per-run CSVs travel with the results (checkpoints stay in runs/)
-        src = runs / t / a / f"seed{sd}" / "metrics.csv"
-        dest = results / t / a / f"seed{sd}" / "metrics.csv"
+        src = runs / t / run_name(a) / f"seed{sd}" / "metrics.csv"
+        dest = results / t / run_name(a) / f"seed{sd}" / "metrics.csv"
         if src.resolve() != dest.resolve():
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dest)
     for task in args.tasks:
         plot(
-            [runs / task / a / f"seed{s}" for a in args.algos for s in args.seeds],
+            [runs / task / run_name(a) / f"seed{s}" for a in args.algos for s in args.seeds],
             results / f"{task}_success.png",
             f"{task}: success vs steps",
         )
