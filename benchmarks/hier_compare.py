@@ -26,6 +26,8 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import numpy as np
+
 from lgr2_ros.rl.config import parse_overrides
 
 METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
@@ -120,6 +122,44 @@ def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
     }
 
 
+def by_method(summary: list[dict]) -> list[dict]:
+    """Mean and std over seeds of each (task, method): the README's table."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for row in summary:
+        groups.setdefault((row["task"], row["algo"]), []).append(row)
+    out = []
+    for (task, algo), rows in groups.items():
+
+        def stat(key: str, rows: list[dict] = rows) -> tuple[float | str, float | str]:
+            vals = [float(r[key]) for r in rows if r[key] != ""]
+            return (round(float(np.mean(vals)), 3), round(float(np.std(vals)), 3)) if vals else ("", "")
+
+        final, best = stat("final_success"), stat("best_success")
+        out.append(
+            {
+                "task": task,
+                "algo": algo,
+                "seeds": len(rows),
+                "final_mean": final[0],
+                "final_std": final[1],
+                "best_mean": best[0],
+                "best_std": best[1],
+                "final_per_seed": " / ".join(str(r["final_success"]) for r in rows),
+                "steps_per_s": stat("steps_per_s")[0],
+                "subgoal_distance": stat("subgoal_distance")[0],
+                "hi_reward_drift": stat("hi_reward_drift")[0],
+            }
+        )
+    return out
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 def plot(run_dirs: list[Path], out: Path, title: str) -> None:
     """Success curves (mean and std over seeds) of these runs, through `lgr2 plot`."""
     cmd = [
@@ -181,10 +221,16 @@ def main() -> None:
                 for t, a, s in grid
             ]
             summary = [f.result() for f in futures]
-    with (results / "summary.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, list(summary[0]))
-        writer.writeheader()
-        writer.writerows(summary)
+    write_csv(results / "summary.csv", summary)
+    methods = by_method(summary)
+    write_csv(results / "by_method.csv", methods)
+    print("| task | method | seeds | final success | best evaluation | final per seed |")
+    print("|---|---|---|---|---|---|")
+    for m in methods:
+        print(
+            f"| {m['task']} | `{m['algo']}` | {m['seeds']} | {m['final_mean']:.2f} ± {m['final_std']:.2f} | "
+            f"{m['best_mean']:.2f} ± {m['best_std']:.2f} | {m['final_per_seed']} |"
+        )
     for t, a, sd in grid:  # the per-run CSVs travel with the results (checkpoints stay in runs/)
         src = runs / t / run_name(a) / f"seed{sd}" / "metrics.csv"
         dest = results / t / run_name(a) / f"seed{sd}" / "metrics.csv"
