@@ -82,3 +82,15 @@ def test_hindsight_goal_rows_relabel_only_hindsight_action_rows(hac: HAC) -> Non
     expected = hac.low_reward(ep.ag[end], b.goal)
     np.testing.assert_array_equal(b.reward[~penalty], expected[~penalty])
     assert np.all(b.reward[penalty] == -K)
+
+
+def test_segment_metrics_measure_against_the_right_points(hac: HAC) -> None:
+    """Per segment: subgoal vs the state reached at its end, vs g*, and vs where it started."""
+    ep = episode(hac)
+    starts, ends = ep.ag[[0, K, 2 * K]], ep.ag[[K, 2 * K, 3 * K]]
+    sub = ep.subgoal[[0, K, 2 * K]]
+    np.testing.assert_allclose(ep.subgoal_distance(), np.linalg.norm(ends - sub, axis=1), rtol=1e-6)
+    np.testing.assert_allclose(ep.subgoal_goal_distance(), np.linalg.norm(sub - ep.goal[0], axis=1), rtol=1e-6)
+    np.testing.assert_allclose(ep.subgoal_step(), np.linalg.norm(sub - starts, axis=1), rtol=1e-6)
+    assert ep.subgoal_goal_distance()[0] == pytest.approx(0.1, abs=1e-6)  # mid + dx vs mid + dx + dy
+    assert ep.subgoal_step()[0] == pytest.approx(0.1, abs=1e-6)  # from mid to mid + dx

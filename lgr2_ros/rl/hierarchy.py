@@ -169,6 +169,15 @@ class HierEpisode:
         """||subgoal_i - achieved goal at the segment's end||: the non-stationarity the paper plots."""
         return np.linalg.norm(self.ag[self.ends] - self.subgoal[self.starts], axis=-1)
 
+    def subgoal_goal_distance(self) -> np.ndarray:
+        """||subgoal_i - g*||: near 0 everywhere means the higher level only passes g* on (no
+        decomposition; the two levels then act as one flat goal-conditioned policy)."""
+        return np.linalg.norm(self.goal[self.starts] - self.subgoal[self.starts], axis=-1)
+
+    def subgoal_step(self) -> np.ndarray:
+        """||subgoal_i - achieved goal at the segment's start||: how far the lower level is sent."""
+        return np.linalg.norm(self.ag[self.starts] - self.subgoal[self.starts], axis=-1)
+
 
 class LowLevelPolicy:
     """The lower level alone: ``act(obs)`` with ``obs["desired_goal"]`` = the current subgoal
@@ -473,6 +482,8 @@ class Hierarchical(Algorithm):
             "success": ep.success,
             "return": float(ep.env_reward.sum()),
             "subgoal_distance": float(ep.subgoal_distance().mean()),
+            "subgoal_goal_distance": float(ep.subgoal_goal_distance().mean()),
+            "subgoal_step": float(ep.subgoal_step().mean()),
         }
         if not random_actions:
             self.learned_episodes += 1
