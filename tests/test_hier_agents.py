@@ -115,6 +115,32 @@ def test_subgoals_stay_inside_the_bounds() -> None:
     assert len({tuple(s) for s in seen[:5]}) == 1  # held for k ticks
 
 
+def test_relative_subgoals_stay_within_reach_of_the_segment_start(tmp_path) -> None:
+    space = SubgoalSpace(np.array([1.0, 0.5, 0.42]), np.array([1.5, 1.0, 0.42]), radius=0.1)
+    np.testing.assert_array_equal(space.action_low, [-0.1, -0.1])
+    origin = np.array([[1.2, 0.7, 0.42], [1.45, 0.55, 0.42]])
+    g = space.subgoal(np.array([[0.05, -0.1], [0.1, -0.1]]), origin)
+    np.testing.assert_allclose(g, [[1.25, 0.6, 0.42], [1.5, 0.5, 0.42]])  # the second clipped to the box
+    np.testing.assert_allclose(space.action(g, origin), [[0.05, -0.1], [0.05, -0.05]])
+    far = np.array([[1.45, 0.95, 0.42], [1.0, 0.5, 0.42]])  # HAC's hindsight action saturates at r
+    np.testing.assert_allclose(space.action(far, origin), [[0.1, 0.1], [-0.1, -0.05]])
+    with pytest.raises(ValueError, match="relative subgoals need"):
+        space.subgoal(np.zeros(2))
+    with pytest.raises(ValueError, match="radius must be > 0"):
+        SubgoalSpace(space.low, space.high, radius=0.0)
+    env = easy_maze()
+    cfg = make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": 5, "subgoal_radius": 0.06}})
+    algo = LGR2(env, "maze", cfg, 0)
+    ep, _ = algo.run_episode(env, 0, random_actions=False)
+    step = np.abs(ep.subgoal[ep.starts] - ep.ag[ep.starts])
+    assert np.all(step <= 0.06 + 1e-6) and np.all(ep.subgoal[ep.starts] >= env.unwrapped.subgoal_low - 1e-6)
+    policy = load_policy(algo.export(tmp_path / "policy", {}), env=env)
+    obs, _ = env.reset(seed=3)
+    assert policy.space.radius == 0.06
+    np.testing.assert_allclose(policy.subgoal(obs), algo.eval_policy().subgoal(obs))
+    assert np.all(np.abs(policy.subgoal(obs) - obs["achieved_goal"]) <= 0.06 + 1e-6)
+
+
 def test_absorbing_states() -> None:
     obs = np.arange(8, dtype=np.float32).reshape(4, 2)
     s, s2 = with_absorbing(obs, terminated=False)

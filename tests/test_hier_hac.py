@@ -90,7 +90,8 @@ def test_segment_metrics_measure_against_the_right_points(hac: HAC) -> None:
     starts, ends = ep.ag[[0, K, 2 * K]], ep.ag[[K, 2 * K, 3 * K]]
     sub = ep.subgoal[[0, K, 2 * K]]
     np.testing.assert_allclose(ep.subgoal_distance(), np.linalg.norm(ends - sub, axis=1), rtol=1e-6)
-    np.testing.assert_allclose(ep.subgoal_goal_distance(), np.linalg.norm(sub - ep.goal[0], axis=1), rtol=1e-6)
+    to_goal = np.linalg.norm(sub - ep.goal[0], axis=1)
+    np.testing.assert_allclose(ep.subgoal_goal_distance(), to_goal, rtol=1e-6)
     np.testing.assert_allclose(ep.subgoal_step(), np.linalg.norm(sub - starts, axis=1), rtol=1e-6)
     assert ep.subgoal_goal_distance()[0] == pytest.approx(0.1, abs=1e-6)  # mid + dx vs mid + dx + dy
     assert ep.subgoal_step()[0] == pytest.approx(0.1, abs=1e-6)  # from mid to mid + dx

@@ -53,7 +53,8 @@ class HierOptions:
     lower-level update (the higher level sees k times fewer transitions). ``rphi_on``:
     LGR2 scores the reached state or the subgoal (see high_replay). ``subgoal_test_prob``:
     HAC's subgoal-testing rate lambda. ``drift_every``: episodes between reward-drift
-    measurements (0: off).
+    measurements (0: off). ``subgoal_radius``: None for subgoals anywhere in the box (the
+    paper's), or r for offsets within [-r, r] of where the segment starts (``SubgoalSpace``).
     """
 
     k: int
@@ -61,6 +62,7 @@ class HierOptions:
     high_updates_ratio: float = 0.5
     subgoal_test_prob: float = 0.3
     drift_every: int = 25
+    subgoal_radius: float | None = None
 
     PASSTHROUGH: ClassVar[tuple[str, ...]] = ("reward_params",)
 
@@ -81,38 +83,53 @@ class HierOptions:
 
 
 class SubgoalSpace:
-    """The bounded achieved-goal box; the higher level outputs only its free (low < high) coordinates."""
+    """The bounded achieved-goal box; the higher level outputs only its free (low < high) coordinates.
 
-    def __init__(self, low: np.ndarray, high: np.ndarray) -> None:
+    ``radius=None`` (the paper's): the action is the subgoal's position in the box. With a
+    ``radius`` r (HIRO-style relative subgoals) it is an offset in [-r, r] from ``origin``, the
+    achieved goal where the segment starts, so every subgoal lies within one segment's reach;
+    subgoals are clipped to the box either way.
+    """
+
+    def __init__(self, low: np.ndarray, high: np.ndarray, radius: float | None = None) -> None:
         self.low, self.high = np.asarray(low, np.float64), np.asarray(high, np.float64)
         if self.low.shape != self.high.shape or np.any(self.high < self.low):
             raise ValueError(f"bad subgoal bounds {self.low} .. {self.high}")
         self.free = self.high > self.low
         if not self.free.any():
             raise ValueError("the subgoal space has no free coordinate")
+        if radius is not None and not radius > 0:
+            raise ValueError(f"subgoal radius must be > 0 (or None for absolute subgoals), got {radius}")
+        self.radius = None if radius is None else float(radius)
 
     @classmethod
-    def of(cls, env: gym.Env) -> SubgoalSpace:
+    def of(cls, env: gym.Env, radius: float | None = None) -> SubgoalSpace:
         u = env.unwrapped
-        return cls(u.subgoal_low, u.subgoal_high)
+        return cls(u.subgoal_low, u.subgoal_high, radius)
 
     @property
     def action_low(self) -> np.ndarray:
-        return self.low[self.free]
+        return self.low[self.free] if self.radius is None else np.full(int(self.free.sum()), -self.radius)
 
     @property
     def action_high(self) -> np.ndarray:
-        return self.high[self.free]
+        return self.high[self.free] if self.radius is None else np.full(int(self.free.sum()), self.radius)
 
-    def subgoal(self, action: np.ndarray) -> np.ndarray:
+    def _origin(self, origin: np.ndarray | None) -> np.ndarray:
+        if origin is None:
+            raise ValueError("relative subgoals need the achieved goal the segment starts from")
+        return np.asarray(origin, np.float64)[..., self.free]
+
+    def subgoal(self, action: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:
         """Higher-level actions (..., n_free) -> full subgoals (..., goal_dim), clipped to the box."""
         full = np.broadcast_to(self.low, (*action.shape[:-1], self.low.shape[0])).copy()
-        full[..., self.free] = action
+        full[..., self.free] = action if self.radius is None else self._origin(origin) + action
         return np.clip(full, self.low, self.high)
 
-    def action(self, subgoal: np.ndarray) -> np.ndarray:
+    def action(self, subgoal: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:
         """Achieved goals -> the higher-level action that asks for them (HAC's hindsight action)."""
-        return np.clip(subgoal, self.low, self.high)[..., self.free]
+        g = np.clip(subgoal, self.low, self.high)[..., self.free]
+        return g if self.radius is None else np.clip(g - self._origin(origin), -self.radius, self.radius)
 
 
 def explore(
@@ -218,7 +235,7 @@ class HierarchicalPolicy:
 
     def subgoal(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """The higher level's subgoal (full achieved-goal coordinates, inside the bounds) for g*."""
-        return self.space.subgoal(self.high(obs["observation"], obs["desired_goal"]))
+        return self.space.subgoal(self.high(obs["observation"], obs["desired_goal"]), obs["achieved_goal"])
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         if self.t % self.k == 0:
@@ -237,7 +254,9 @@ class HierarchicalPolicy:
         def call(p: policy_io.FlatPolicy) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
             return lambda o, g: p.act({"observation": o, "desired_goal": g})
 
-        space = SubgoalSpace(np.asarray(meta["subgoal_low"]), np.asarray(meta["subgoal_high"]))
+        space = SubgoalSpace(
+            np.asarray(meta["subgoal_low"]), np.asarray(meta["subgoal_high"]), meta.get("subgoal_radius")
+        )
         return cls(call(levels["high"]), call(levels["low"]), space, int(meta["k"]))
 
 
@@ -312,7 +331,7 @@ class Hierarchical(Algorithm):
         self.horizon = horizon(env)
         self.opts = HierOptions.from_config(cfg, self.horizon)
         self.k = self.opts.k
-        self.space = SubgoalSpace.of(env)
+        self.space = SubgoalSpace.of(env, self.opts.subgoal_radius)
         self.rng = np.random.default_rng(seed)
         self.low_reward = env_reward_fn(env)
         self.low = SACAgent(self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high)
@@ -425,7 +444,7 @@ class Hierarchical(Algorithm):
                     self.rng,
                     random_actions,
                 )
-                subgoal = space.subgoal(ha)
+                subgoal = space.subgoal(ha, obs["achieved_goal"])
                 test = self.uses_subgoal_tests and not random_actions
                 test = test and self.rng.random() < self.opts.subgoal_test_prob
                 high_actions.append(ha)
@@ -587,6 +606,7 @@ class Hierarchical(Algorithm):
             "subgoal_low": self.space.low.tolist(),
             "subgoal_high": self.space.high.tolist(),
             "subgoal_free": self.space.free.tolist(),
+            "subgoal_radius": self.space.radius,
             "levels": {
                 "high": self.level_metadata(self.high, "high_actor"),
                 "low": self.level_metadata(self.low, "low_actor"),
