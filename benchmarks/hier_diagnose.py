@@ -5,6 +5,8 @@ trainer's seeded evaluation episodes and reports, over all k-tick segments: how 
 subgoal is from the final goal g* (near 0: the higher level only passes g* on, and the
 hierarchy is a flat goal-conditioned policy in disguise), how far it asks the lower level to
 go, and how often the lower level gets there (within the task's eps), by requested distance.
+On the maze it also splits the successes by whether the straight line from start to goal
+crosses a wall (any maze policy, flat ones too: they get only this part).
 
     .venv/bin/python benchmarks/hier_diagnose.py runs/compare_u01/maze/lgr2/seed0/policy --task maze
 """
@@ -20,17 +22,44 @@ import numpy as np
 import torch
 
 from lgr2_ros.rl import hierarchy, policy_io
+from lgr2_ros.rl.evaluation import run_episode
 from lgr2_ros.rl.tasks import make_env
 from lgr2_ros.rl.trainer import EVAL_SEED
 
 BINS = (0.0, 0.05, 0.1, 0.2, 0.4, np.inf)
 
 
+def line_of_sight(env, obs: dict) -> bool:
+    """Whether the straight start-goal segment of a maze episode crosses no wall cell."""
+    layout = env.unwrapped.layout
+    a, b = obs["achieved_goal"][:2], obs["desired_goal"][:2]
+    points = a + np.linspace(0.0, 1.0, 200)[:, None] * (b - a)
+    return not any(layout.is_wall(*layout.cell_of(x, y)) for x, y in points)
+
+
+def maze_split(folder: Path, episodes: int) -> dict:
+    env = make_env("maze")
+    policy = policy_io.load_policy(folder, env=env, task="maze")
+    clear, solved = [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=EVAL_SEED + i)
+        clear.append(line_of_sight(env, obs))
+        solved.append(run_episode(env, policy, EVAL_SEED + i)["success"] > 0)
+    clear_a, solved_a = np.asarray(clear), np.asarray(solved)
+    return {
+        "episodes_line_of_sight": int(clear_a.sum()),
+        "solved_line_of_sight": int((solved_a & clear_a).sum()),
+        "episodes_walls_in_the_way": int((~clear_a).sum()),
+        "solved_walls_in_the_way": int((solved_a & ~clear_a).sum()),
+    }
+
+
 def diagnose(folder: Path, task: str, episodes: int) -> dict:
     env = make_env(task)
     policy = policy_io.load_policy(folder, env=env, task=task)
+    split = maze_split(folder, episodes) if task == "maze" else {}
     if not isinstance(policy, hierarchy.HierarchicalPolicy):
-        raise SystemExit(f"{folder} is not a hierarchical policy")
+        return {"policy": str(folder), "task": task, "episodes": episodes, **split}
     eps = float(env.unwrapped.distance_threshold)
     asked, missed, to_goal, successes = [], [], [], []
     for i in range(episodes):
@@ -73,12 +102,13 @@ def diagnose(folder: Path, task: str, episodes: int) -> dict:
         "asked_distance_mean_m": round(float(asked.mean()), 4),
         "reached_fraction": round(float(np.mean(missed <= eps)), 3),
         "by_asked_distance": by_distance,
+        **split,
     }
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("policy", nargs="+", type=Path, help="exported hierarchical policy folders")
+    p.add_argument("policy", nargs="+", type=Path, help="exported policy folders")
     p.add_argument("--task", required=True)
     p.add_argument("--episodes", type=int, default=30)
     p.add_argument("--out", type=Path, default=None, help="also write the JSON lines here")
