@@ -6,11 +6,20 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from lgr2_msgs_py.names import TOPIC_BY_NAME, QosSpec
 
+# The contract's depths (5-10 for the per-tick streams) are what a consumer needs. A reliable
+# KEEP_LAST writer forgets samples beyond its own depth even when a lagging reader has not
+# acknowledged them, so our writers keep WRITER_DEPTH samples of every reliable volatile
+# stream and the recorder (evaluate) reads them RECORDER_DEPTH deep: a bag on a loaded
+# machine then holds every tick. Latched and best-effort topics keep their depth (a latched
+# writer replays its whole history to late joiners; a best-effort one never resends).
+WRITER_DEPTH = 200
+RECORDER_DEPTH = 1000
 
-def profile(spec: QosSpec) -> QoSProfile:
+
+def profile(spec: QosSpec, depth: int | None = None) -> QoSProfile:
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=spec.depth,
+        depth=spec.depth if depth is None else depth,
         reliability=ReliabilityPolicy.RELIABLE
         if spec.reliability == "reliable"
         else ReliabilityPolicy.BEST_EFFORT,
@@ -23,5 +32,20 @@ def profile(spec: QosSpec) -> QoSProfile:
 
 
 def for_topic(name: str) -> QoSProfile:
-    """The QoS a topic of the contract is published and subscribed with."""
+    """The QoS a topic of the contract is subscribed (and, by foreign nodes, published) with."""
     return profile(TOPIC_BY_NAME[name].qos)
+
+
+def _buffered(spec: QosSpec) -> bool:
+    return spec.reliability == "reliable" and spec.durability == "volatile"
+
+
+def for_publisher(name: str) -> QoSProfile:
+    """The contract's QoS with a writer history of at least WRITER_DEPTH (see above)."""
+    spec = TOPIC_BY_NAME[name].qos
+    return profile(spec, max(spec.depth, WRITER_DEPTH) if _buffered(spec) else None)
+
+
+def for_recorder(spec: QosSpec) -> QoSProfile:
+    """The contract's QoS with a reader history of at least RECORDER_DEPTH (see above)."""
+    return profile(spec, max(spec.depth, RECORDER_DEPTH) if _buffered(spec) else None)

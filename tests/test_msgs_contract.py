@@ -89,3 +89,17 @@ def test_every_topic_has_a_standard_type_and_latched_topics_are_transient_local(
     assert for_topic(names.REWARD_PARAMS).durability.name == "TRANSIENT_LOCAL"
     assert for_topic(names.GOAL).depth == 1
     assert for_topic(names.COLOR_IMAGE).reliability.name == "BEST_EFFORT"
+
+
+def test_writers_and_the_recorder_buffer_the_per_tick_streams_only() -> None:
+    """A lagging recorder must not lose ticks; latched topics must not replay a history."""
+    from lgr2_msgs_py.qos import RECORDER_DEPTH, WRITER_DEPTH, for_publisher, for_recorder, for_topic
+
+    for name in (names.EE_POSE, names.GRIPPER_CMD, names.SUBGOAL, names.OBJECT_POSE):
+        assert for_topic(name).depth <= 10
+        assert for_publisher(name).depth == WRITER_DEPTH
+        assert for_recorder(names.TOPIC_BY_NAME[name].qos).depth == RECORDER_DEPTH
+        assert for_publisher(name).reliability == for_topic(name).reliability
+    for name in (names.REWARD_PARAMS, names.GOAL, names.COLOR_IMAGE):
+        assert for_publisher(name).depth == for_topic(name).depth
+        assert for_recorder(names.TOPIC_BY_NAME[name].qos).depth == for_topic(name).depth

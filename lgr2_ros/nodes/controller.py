@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, data, names
-from lgr2_msgs_py.qos import for_topic
+from lgr2_msgs_py.qos import for_publisher, for_topic
 from lgr2_ros.control.limits import CommandLimiter, LimitConfig, Watchdog
 from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.maze_layout import MazeLayout
@@ -67,7 +67,7 @@ class Controller(Lgr2Node):
         self.inputs = StateInputs(self, task, self.param("poses"), self._on_tick, self._on_layout)
         self.create_subscription(PointStamped, names.SUBGOAL, self._on_subgoal, for_topic(names.SUBGOAL))
         self.create_subscription(String, names.EPISODE, self._new_episode, for_topic(names.EPISODE))
-        self.pub = self.create_publisher(JointState, names.GRIPPER_CMD, for_topic(names.GRIPPER_CMD))
+        self.pub = self.create_publisher(JointState, names.GRIPPER_CMD, for_publisher(names.GRIPPER_CMD))
         if timeout > 0:
             self.create_timer(float(self.param("watchdog_period")), self._check_watchdog)
 

@@ -33,7 +33,7 @@ from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
 from lgr2_msgs_py import convert, data, names
-from lgr2_msgs_py.qos import profile
+from lgr2_msgs_py.qos import for_recorder, profile
 from lgr2_ros.bagio.metrics import EpisodeData, episode_metrics, summarize
 from lgr2_ros.bagio.recorder import BagRecorder
 from lgr2_ros.graph.episodes import instruction_for, max_ticks
@@ -89,7 +89,7 @@ class Evaluate(Lgr2Node):
                 msg_type,
                 spec.name,
                 lambda raw, s=spec, t=msg_type: self._on_raw(s, t, raw),
-                profile(spec.qos),
+                for_recorder(spec.qos),
                 raw=True,
             )
         self.instruction_pub = self.create_publisher(String, names.INSTRUCTION, profile(names.RELIABLE))

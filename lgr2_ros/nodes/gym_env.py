@@ -27,7 +27,7 @@ from std_srvs.srv import SetBool, Trigger
 
 import lgr2_ros.envs as lgr2_envs
 from lgr2_msgs_py import convert, data, names
-from lgr2_msgs_py.qos import for_topic
+from lgr2_msgs_py.qos import for_publisher
 from lgr2_ros.bringup import Graph
 from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot
@@ -42,7 +42,7 @@ class _AdapterNode(Lgr2Node):
         self.latest: Snapshot | None = None
         self.layout: MazeLayout | None = None
         self.inputs = StateInputs(self, task, "ground_truth", self._on_tick, self._on_layout)
-        self.cmd = self.create_publisher(JointState, names.GRIPPER_CMD, for_topic(names.GRIPPER_CMD))
+        self.cmd = self.create_publisher(JointState, names.GRIPPER_CMD, for_publisher(names.GRIPPER_CMD))
         self.reset_cli = self.create_client(Trigger, names.RESET)
         self.pause_cli = self.create_client(SetBool, names.PAUSE)
         self.param_cli = self.create_client(SetParameters, "/sim_bridge/set_parameters")

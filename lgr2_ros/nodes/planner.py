@@ -15,7 +15,7 @@ from geometry_msgs.msg import PointStamped
 from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, data, names
-from lgr2_msgs_py.qos import for_topic
+from lgr2_msgs_py.qos import for_publisher, for_topic
 from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.graph.planner import PlannerCore
@@ -43,7 +43,7 @@ class Planner(Lgr2Node):
         self._bin: np.ndarray | None = None
         self._seen_episode = False
         self.inputs = StateInputs(self, self.task, self.param("poses"), self._on_tick, self._on_layout)
-        self.pub = self.create_publisher(PointStamped, names.SUBGOAL, for_topic(names.SUBGOAL))
+        self.pub = self.create_publisher(PointStamped, names.SUBGOAL, for_publisher(names.SUBGOAL))
         # Created in this order on purpose: when several are ready at once the executor takes
         # them in creation order, so a reset or an instruction is seen before the params it caused.
         self.create_subscription(String, names.EPISODE, self._on_episode, for_topic(names.EPISODE))

@@ -26,7 +26,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from lgr2_msgs_py import convert, data, names
-from lgr2_msgs_py.qos import for_topic
+from lgr2_msgs_py.qos import for_publisher, for_topic
 from lgr2_ros.envs import workspace as ws
 from lgr2_ros.graph.bridge import LatencyMeter, LockstepGate, SimBridgeCore
 from lgr2_ros.nodes._common import Lgr2Node, main_of
@@ -68,7 +68,7 @@ class SimBridge(Lgr2Node):
         self._grip = 1.0
         self._ticks = 0
         p = {
-            n: self.create_publisher(m, n, for_topic(n))
+            n: self.create_publisher(m, n, for_publisher(n))
             for n, m in (
                 (names.CLOCK, convert.Clock),
                 (names.EE_POSE, convert.PoseStamped),
