@@ -1,0 +1,34 @@
+"""Every policy shipped in policies/ still loads against its task and acts inside the action box."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lgr2_ros.rl.policy_io import load_policy
+from lgr2_ros.rl.tasks import make_env
+
+POLICIES = Path(__file__).resolve().parents[1] / "policies"
+FOLDERS = sorted(p.parent for p in POLICIES.glob("*/*/metadata.json"))
+
+
+def test_policies_are_shipped() -> None:
+    assert {f"{f.parent.name}/{f.name}" for f in FOLDERS} >= {"reach/sac", "maze/lgr2"}
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=lambda f: f"{f.parent.name}/{f.name}")
+def test_shipped_policy_loads_and_acts(folder: Path) -> None:
+    task = json.loads((folder / "metadata.json").read_text())["task"]
+    env = make_env(task)
+    policy = load_policy(folder, env=env, task=task)
+    obs, _ = env.reset(seed=0)
+    policy.reset()
+    for _ in range(3):
+        action = np.asarray(policy.act(obs))
+        assert action.shape == env.action_space.shape
+        low, high = env.action_space.low, env.action_space.high
+        assert np.all(action >= low - 1e-6) and np.all(action <= high + 1e-6)
+        obs, *_ = env.step(action)
