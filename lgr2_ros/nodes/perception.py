@@ -14,7 +14,7 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import CameraInfo, Image
 
 from lgr2_msgs_py import convert, data, names
-from lgr2_msgs_py.qos import for_topic
+from lgr2_msgs_py.qos import for_publisher, for_topic
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.perception import PerceptionCore
 
@@ -62,10 +62,10 @@ class Perception(Lgr2Node):
             )
         self.pubs = {
             "object": self.create_publisher(
-                PoseStamped, names.PERCEIVED_OBJECT_POSE, for_topic(names.PERCEIVED_OBJECT_POSE)
+                PoseStamped, names.PERCEIVED_OBJECT_POSE, for_publisher(names.PERCEIVED_OBJECT_POSE)
             ),
             "bin": self.create_publisher(
-                PoseStamped, names.PERCEIVED_BIN_POSE, for_topic(names.PERCEIVED_BIN_POSE)
+                PoseStamped, names.PERCEIVED_BIN_POSE, for_publisher(names.PERCEIVED_BIN_POSE)
             ),
         }
 
