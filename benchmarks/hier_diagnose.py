@@ -37,47 +37,52 @@ def line_of_sight(env, obs: dict) -> bool:
     return not any(layout.is_wall(*layout.cell_of(x, y)) for x, y in points)
 
 
-def maze_split(folder: Path, episodes: int) -> dict:
-    env = make_env("maze")
-    policy = policy_io.load_policy(folder, env=env, task="maze")
-    clear, solved = [], []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=EVAL_SEED + i)
-        clear.append(line_of_sight(env, obs))
-        solved.append(run_episode(env, policy, EVAL_SEED + i)["success"] > 0)
-    clear_a, solved_a = np.asarray(clear), np.asarray(solved)
-    return {
-        "episodes_line_of_sight": int(clear_a.sum()),
-        "solved_line_of_sight": int((solved_a & clear_a).sum()),
-        "episodes_walls_in_the_way": int((~clear_a).sum()),
-        "solved_walls_in_the_way": int((solved_a & ~clear_a).sum()),
-    }
+def run_segments(env, policy: hierarchy.HierarchicalPolicy, obs: dict, rows: dict) -> bool:
+    """Play one episode from ``obs``; per segment append the asked hop, the miss and the
+    subgoal's distance from g* to ``rows``; True on success."""
+    policy.reset()
+    done, t, info = False, 0, {}
+    while not done:
+        if t % policy.k == 0:
+            subgoal, start = policy.subgoal(obs), obs["achieved_goal"].copy()
+            rows["asked"].append(np.linalg.norm(subgoal - start))
+            rows["to_goal"].append(np.linalg.norm(subgoal - obs["desired_goal"]))
+        obs, _, terminated, truncated, info = env.step(policy.low(obs["observation"], subgoal))
+        t += 1
+        done = terminated or truncated
+        if t % policy.k == 0 or done:
+            rows["missed"].append(np.linalg.norm(obs["achieved_goal"] - subgoal))
+    return float(info.get("is_success", 0.0)) > 0
 
 
 def diagnose(folder: Path, task: str, episodes: int) -> dict:
     env = make_env(task)
     policy = policy_io.load_policy(folder, env=env, task=task)
-    split = maze_split(folder, episodes) if task == "maze" else {}
-    if not isinstance(policy, hierarchy.HierarchicalPolicy):
-        return {"policy": str(folder), "task": task, "episodes": episodes, **split}
+    two_level = isinstance(policy, hierarchy.HierarchicalPolicy)
     eps = float(env.unwrapped.distance_threshold)
-    asked, missed, to_goal, successes = [], [], [], []
+    rows: dict[str, list[float]] = {"asked": [], "missed": [], "to_goal": []}
+    clear, solved = [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=EVAL_SEED + i)
-        policy.reset()
-        done, t, info = False, 0, {}
-        while not done:
-            if t % policy.k == 0:
-                subgoal, start = policy.subgoal(obs), obs["achieved_goal"].copy()
-                asked.append(np.linalg.norm(subgoal - start))
-                to_goal.append(np.linalg.norm(subgoal - obs["desired_goal"]))
-            obs, _, terminated, truncated, info = env.step(policy.low(obs["observation"], subgoal))
-            t += 1
-            done = terminated or truncated
-            if t % policy.k == 0 or done:
-                missed.append(np.linalg.norm(obs["achieved_goal"] - subgoal))
-        successes.append(float(info.get("is_success", 0.0)))
-    asked, missed, to_goal = map(np.asarray, (asked, missed, to_goal))
+        if task == "maze":
+            clear.append(line_of_sight(env, obs))
+        if two_level:
+            solved.append(run_segments(env, policy, obs, rows))
+        else:
+            solved.append(run_episode(env, policy, EVAL_SEED + i)["success"] > 0)
+    out: dict = {"policy": str(folder), "task": task, "episodes": episodes}
+    out["success_rate"] = float(np.mean(solved))
+    if clear:
+        clear_a, solved_a = np.asarray(clear), np.asarray(solved)
+        out |= {
+            "episodes_line_of_sight": int(clear_a.sum()),
+            "solved_line_of_sight": int((solved_a & clear_a).sum()),
+            "episodes_walls_in_the_way": int((~clear_a).sum()),
+            "solved_walls_in_the_way": int((solved_a & ~clear_a).sum()),
+        }
+    if not two_level:
+        return out
+    asked, missed, to_goal = (np.asarray(rows[k]) for k in ("asked", "missed", "to_goal"))
     by_distance = []
     for lo, hi in itertools.pairwise(BINS):
         m = (asked >= lo) & (asked < hi)
@@ -90,11 +95,7 @@ def diagnose(folder: Path, task: str, episodes: int) -> dict:
                     "mean_miss_m": round(float(missed[m].mean()), 4),
                 }
             )
-    return {
-        "policy": str(folder),
-        "task": task,
-        "episodes": episodes,
-        "success_rate": float(np.mean(successes)),
+    return out | {
         "segments": int(asked.size),
         "eps_m": eps,
         "subgoal_goal_distance_mean_m": round(float(to_goal.mean()), 4),
@@ -102,7 +103,6 @@ def diagnose(folder: Path, task: str, episodes: int) -> dict:
         "asked_distance_mean_m": round(float(asked.mean()), 4),
         "reached_fraction": round(float(np.mean(missed <= eps)), 3),
         "by_asked_distance": by_distance,
-        **split,
     }
 
 
