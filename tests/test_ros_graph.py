@@ -259,6 +259,26 @@ def test_watchdog_stops_motion_within_its_timeout(probe, procs) -> None:
     assert after and all(np.all(c.action[:3] == 0) for c in after)
 
 
+def test_lockstep_resends_a_missed_camera_frame_with_its_tick(probe, procs) -> None:
+    """A perception node that starts after the first frame still gets it: in lockstep nothing
+    steps until someone answers, so a frame sent only once would deadlock a perceived-pose graph."""
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import Image
+
+    probe.listen(names.EE_POSE, PoseStamped)
+    probe.clear(names.EE_POSE)
+    procs.node("sim_bridge", task="pick_place", mode="lockstep", camera_rate_hz=5.0, width=64, height=48)
+    first = wait_for(lambda: probe.messages(names.EE_POSE), 30, "the first tick")[0][1]
+    probe.listen(names.COLOR_IMAGE, Image)  # subscribes after the first frame went out
+    probe.clear(names.COLOR_IMAGE)
+    frame = wait_for(lambda: probe.messages(names.COLOR_IMAGE), 10, "a re-sent camera frame")[0][1]
+    assert (frame.header.stamp.sec, frame.header.stamp.nanosec) == (
+        first.header.stamp.sec,
+        first.header.stamp.nanosec,
+    )
+    assert (frame.width, frame.height) == (64, 48)
+
+
 def test_rejected_instruction_reports_and_nothing_moves(probe, procs) -> None:
     from geometry_msgs.msg import PoseStamped
     from std_msgs.msg import String

@@ -8,8 +8,8 @@ Publishes per tick /clock, /lgr2/ee_pose, /lgr2/gripper_state, /lgr2/object_pose
 mode ``realtime``: a wall timer at ``rate_hz`` steps with the latest command, or holds
 still when none arrived within ``cmd_timeout`` (what an arm driver does). mode
 ``lockstep``: one step per command answering the pending tick (equal stamps), so runs are
-deterministic and as fast as the graph; the pending tick is re-sent every
-``lockstep_resend`` s of wall time while nobody answers.
+deterministic and as fast as the graph; the pending tick (with its camera frame, if it has
+one) is re-sent every ``lockstep_resend`` s of wall time while nobody answers.
 Services: /lgr2/sim/reset (Trigger, uses parameter ``seed`` then increments it; the
 answer's message is the episode JSON), /lgr2/sim/pause (SetBool). ``rt_priority`` > 0 runs
 it under SCHED_FIFO, as an arm driver runs.
@@ -161,7 +161,10 @@ class SimBridge(Lgr2Node):
             self.pub[names.GRIPPER_STATE].publish(
                 convert.gripper_state_to_msg(data.GripperState(t, s.fingers))
             )
-        if self.camera_every and self.core.steps % self.camera_every == 0 and not resend:
+        # A camera tick's frame goes out again with its re-sent tick: in lockstep a frame the
+        # perception node missed (started late, best-effort loss) would otherwise never come, and
+        # a graph waiting on perceived poses would wait for it forever.
+        if self.camera_every and self.core.steps % self.camera_every == 0:
             self._publish_camera(t)
         if self.mode == "lockstep":
             self.gate.publish(t)
