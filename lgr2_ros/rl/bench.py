@@ -76,15 +76,16 @@ def _bench_cfg(**overrides):
     return make_config("cpu", {**base, **overrides})
 
 
-def _ours_block(algo: SACHER, env, episodes: int, first_seed: int) -> tuple[float, int, float]:
-    t0 = time.perf_counter()
+def _ours_block(algo: SACHER, env, episodes: int, first_seed: int) -> tuple[float, float, float]:
+    """(steps/s wall, steps/s of process CPU time, updates/s wall) of one collect + update block."""
+    t0, c0 = time.perf_counter(), time.process_time()
     steps = 0
     for i in range(episodes):
         steps += int(algo.collect_episode(env, first_seed + i, random_actions=False)["steps"])
     t1 = time.perf_counter()
     algo.update(steps)
-    t2 = time.perf_counter()
-    return steps / (t2 - t0), steps, steps / (t2 - t1)
+    t2, c2 = time.perf_counter(), time.process_time()
+    return steps / (t2 - t0), steps / (c2 - c0), steps / (t2 - t1)
 
 
 def _make_sb3(task: str, seed: int):
@@ -177,16 +178,20 @@ def run(args: argparse.Namespace) -> int:
         sb3 = _make_sb3(args.task, seed=0)
         sb3.learn(3 * horizon(env))  # learning_starts + first updates; not timed
     default_threads = _default_threads()
-    ours_rates, ours_update_rates, sb3_rates, sb3_default_rates = [], [], [], []
+    ours_rates, ours_cpu_rates, ours_update_rates, sb3_rates, sb3_cpu_rates, sb3_default_rates = (
+        [] for _ in range(6)
+    )
     for r in range(args.rounds):
-        rate, _, upd = _ours_block(ours, env, args.block_episodes, 20_000 + r * args.block_episodes)
+        rate, cpu_rate, upd = _ours_block(ours, env, args.block_episodes, 20_000 + r * args.block_episodes)
         ours_rates.append(rate)
+        ours_cpu_rates.append(cpu_rate)
         ours_update_rates.append(upd)
         if sb3 is not None:
             steps = args.block_episodes * horizon(env)
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             sb3.learn(steps, reset_num_timesteps=False)
             sb3_rates.append(steps / (time.perf_counter() - t))
+            sb3_cpu_rates.append(steps / (time.process_time() - c))
             if args.sb3_default_threads:
                 torch.set_num_threads(default_threads)
                 t = time.perf_counter()
@@ -241,6 +246,12 @@ def run(args: argparse.Namespace) -> int:
         "sb3_steps_per_s": round(float(np.median(sb3_rates)), 1) if sb3_rates else None,
         "sb3_steps_per_s_blocks": [round(x, 1) for x in sb3_rates],
         "ratio_vs_sb3": round(ours_sps / float(np.median(sb3_rates)), 2) if sb3_rates else None,
+        # steps per second of process CPU time: what each learner costs, whatever else the box runs
+        "ours_steps_per_cpu_s": round(float(np.median(ours_cpu_rates)), 1),
+        "sb3_steps_per_cpu_s": round(float(np.median(sb3_cpu_rates)), 1) if sb3_cpu_rates else None,
+        "ratio_vs_sb3_cpu_time": round(float(np.median(ours_cpu_rates) / np.median(sb3_cpu_rates)), 2)
+        if sb3_cpu_rates
+        else None,
         "sb3_default_threads": default_threads if sb3_default_rates else None,
         "sb3_default_threads_steps_per_s": round(float(np.median(sb3_default_rates)), 1)
         if sb3_default_rates
