@@ -113,6 +113,7 @@ def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
         "steps": rows[-1]["step"],
         "final_success": success[-1],
         "best_success": max(success),
+        "final_distance": float(rows[-1]["eval/final_distance"]),
         "first_step_success_ge_0.5": next(
             (r["step"] for r, v in zip(rows, success, strict=True) if v >= 0.5), ""
         ),
@@ -134,7 +135,7 @@ def by_method(summary: list[dict]) -> list[dict]:
             vals = [float(r[key]) for r in rows if r[key] != ""]
             return (round(float(np.mean(vals)), 3), round(float(np.std(vals)), 3)) if vals else ("", "")
 
-        final, best = stat("final_success"), stat("best_success")
+        final, best, dist = stat("final_success"), stat("best_success"), stat("final_distance")
         out.append(
             {
                 "task": task,
@@ -145,6 +146,8 @@ def by_method(summary: list[dict]) -> list[dict]:
                 "best_mean": best[0],
                 "best_std": best[1],
                 "final_per_seed": " / ".join(str(r["final_success"]) for r in rows),
+                "final_distance_mean": dist[0],
+                "final_distance_std": dist[1],
                 "steps_per_s": stat("steps_per_s")[0],
                 "subgoal_distance": stat("subgoal_distance")[0],
                 "hi_reward_drift": stat("hi_reward_drift")[0],
@@ -224,12 +227,13 @@ def main() -> None:
     write_csv(results / "summary.csv", summary)
     methods = by_method(summary)
     write_csv(results / "by_method.csv", methods)
-    print("| task | method | seeds | final success | best evaluation | final per seed |")
-    print("|---|---|---|---|---|---|")
+    print("| task | method | seeds | final success | best evaluation | final per seed | final distance (m) |")
+    print("|---|---|---|---|---|---|---|")
     for m in methods:
         print(
             f"| {m['task']} | `{m['algo']}` | {m['seeds']} | {m['final_mean']:.2f} ± {m['final_std']:.2f} | "
-            f"{m['best_mean']:.2f} ± {m['best_std']:.2f} | {m['final_per_seed']} |"
+            f"{m['best_mean']:.2f} ± {m['best_std']:.2f} | {m['final_per_seed']} | "
+            f"{m['final_distance_mean']:.3f} ± {m['final_distance_std']:.3f} |"
         )
     for t, a, sd in grid:  # the per-run CSVs travel with the results (checkpoints stay in runs/)
         src = runs / t / run_name(a) / f"seed{sd}" / "metrics.csv"
