@@ -11,7 +11,8 @@ run; ``easy_maze`` is the learning test's maze (30 ticks, 64-wide nets) through
 preset's UTD 1 the two-level methods train ~70 steps/s alone on one core (20-35 when runs
 share the box); with ``--set utd=0.1`` (the paper's regime: 10 batches per episode) ~360, so
 a 300k-step maze run is ~15 min. Run slices with --algos/--tasks/--seeds (resumable) and
-``--jobs`` processes; ``--report`` rebuilds the summary and figures from the runs.
+``--jobs`` processes; ``--report`` rebuilds the summary and figures from the runs (success and
+final goal distance vs steps per task, the HER ablation).
 
     .venv/bin/python benchmarks/hier_compare.py --tasks maze --steps 300000 --set utd=0.1 --jobs 2
 """
@@ -163,8 +164,8 @@ def write_csv(path: Path, rows: list[dict]) -> None:
         writer.writerows(rows)
 
 
-def plot(run_dirs: list[Path], out: Path, title: str) -> None:
-    """Success curves (mean and std over seeds) of these runs, through `lgr2 plot`."""
+def plot(run_dirs: list[Path], out: Path, title: str, metric: str = "eval/success_rate") -> None:
+    """Curves of ``metric`` (mean and std over seeds) of these runs, through `lgr2 plot`."""
     cmd = [
         sys.executable,
         "-m",
@@ -175,6 +176,8 @@ def plot(run_dirs: list[Path], out: Path, title: str) -> None:
         str(out),
         "--title",
         title,
+        "--metric",
+        metric,
     ]
     subprocess.run(cmd, check=True)
 
@@ -246,6 +249,12 @@ def main() -> None:
             [runs / task / run_name(a) / f"seed{s}" for a in args.algos for s in args.seeds],
             results / f"{task}_success.png",
             f"{task}: success vs steps",
+        )
+        plot(
+            [runs / task / run_name(a) / f"seed{s}" for a in args.algos for s in args.seeds],
+            results / f"{task}_final_distance.png",
+            f"{task}: final distance to the goal (m)",
+            "eval/final_distance",
         )
         if {"lgr2", "lgr2_no_her"} <= set(args.algos):
             plot(
