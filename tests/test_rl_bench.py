@@ -29,7 +29,7 @@ def test_bench_sac_reports_speed_and_flops(tmp_path, capsys) -> None:
     keys = ("ours_steps_per_s", "sb3_steps_per_s", "ratio_vs_sb3", "updates_per_s", "gflops_per_s")
     for key in (*keys, "ours_steps_per_cpu_s", "sb3_steps_per_cpu_s", "ratio_vs_sb3_cpu_time"):
         assert isinstance(result[key], float) and result[key] > 0, key
-    # one torch thread: a process cannot spend less CPU time than wall time on the same work
+    # one torch thread: the process cannot spend (much) more CPU time than wall time on the same work
     assert result["ours_steps_per_cpu_s"] >= 0.9 * result["ours_steps_per_s"]
     cpu_ratio = result["ours_steps_per_cpu_s"] / result["sb3_steps_per_cpu_s"]
     assert abs(result["ratio_vs_sb3_cpu_time"] - cpu_ratio) < 0.02
