@@ -245,13 +245,10 @@ def main() -> None:
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dest)
     for task in args.tasks:
+        task_runs = [runs / task / run_name(a) / f"seed{s}" for a in args.algos for s in args.seeds]
+        plot(task_runs, results / f"{task}_success.png", f"{task}: success vs steps")
         plot(
-            [runs / task / run_name(a) / f"seed{s}" for a in args.algos for s in args.seeds],
-            results / f"{task}_success.png",
-            f"{task}: success vs steps",
-        )
-        plot(
-            [runs / task / run_name(a) / f"seed{s}" for a in args.algos for s in args.seeds],
+            task_runs,
             results / f"{task}_final_distance.png",
             f"{task}: final distance to the goal (m)",
             "eval/final_distance",
