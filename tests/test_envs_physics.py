@@ -126,6 +126,24 @@ def test_gripper_cannot_pass_through_a_maze_wall() -> None:
     env.close()
 
 
+def test_maze_walls_are_frictionless_guides() -> None:
+    """Pressed into a wall at an angle the gripper slides along it (with the fingers' own
+    friction it jams: under 2 mm of travel), still without passing through."""
+    env = MazeEnv(width=64, height=48)
+    layout = MazeLayout(11, 11, wall_col=5, wall_row=5, gates=((2, 5), (8, 5), (5, 2), (5, 8)))
+    env.reset(seed=0, options={"layout": layout, "start": (3, 4)})
+    wall_left_face = layout.cell_center(3, 5)[0] - 0.5 * layout.cell_size[0]
+    for _ in range(6):
+        env.step([1, 0, 0, CLOSED])
+    y_at_wall = env.grip_pos[1]
+    for _ in range(4):
+        env.step([1, 0.3, 0, CLOSED])
+        assert env.grip_pos[0] + 0.010 < wall_left_face + 0.005
+    assert env.grip_pos[1] - y_at_wall > 0.02
+    assert layout.cell_of(*env.grip_pos[:2])[1] == 4
+    env.close()
+
+
 def test_maze_gripper_stays_at_table_height() -> None:
     env = MazeEnv(width=64, height=48)
     env.reset(seed=2)

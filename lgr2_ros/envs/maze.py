@@ -5,6 +5,11 @@ reset switches on the boxes of the new layout (collision on, visible) and off th
 (no collision, in a geom group the renderer hides), so walls are real contact geometry
 on every episode without recompiling the model. The boxes never move: MuJoCo's
 mid-phase bounding volumes are computed at compile time from where they stand.
+The walls are frictionless guides (their contacts have priority and one dimension): the
+fingers' friction of 1.5, there for grasping in the other tasks, otherwise jams the gripper
+on a gate's corner whenever it arrives a few millimetres off the gate's centre line (a
+lower level sent to the gate crossed it in 10 of 62 cross-room episodes with that friction,
+52 of 62 without; the scripted expert, which centres itself, crosses either way).
 Observation: gripper xyz + the flattened wall grid.
 """
 
@@ -76,6 +81,8 @@ class MazeEnv(FetchFrameEnv):
                     ws.TABLE_TOP_Z + 0.5 * WALL_HEIGHT,
                 ]
                 geom.material = "wall"
+                geom.priority = 1  # this geom's condim decides the contact's
+                geom.condim = 1  # normal force only: the gripper slides along walls
         return spec.compile()
 
     def _bind(self) -> None:
