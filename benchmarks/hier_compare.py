@@ -98,6 +98,35 @@ def train_easy(spec: str, seed: int, steps: int, runs: Path) -> dict:
     return summarise(out, "easy_maze", spec, seed)
 
 
+def last_step(path: Path) -> int | None:
+    """The step of a run's last metrics row (0 without rows), None when it never started."""
+    try:
+        with path.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+    except FileNotFoundError:
+        return None
+    return int(rows[-1]["step"]) if rows else 0
+
+
+def finished(grid: list[tuple[str, str, int]], runs: Path, steps: int) -> list[tuple[str, str, int]]:
+    """The runs of the grid that reached ``steps``; the others are named on stderr and left out,
+    so a grid trained across several sessions reports what is complete."""
+    done = []
+    for t, a, s in grid:
+        run = runs / t / run_name(a) / f"seed{s}"
+        at = last_step(run / "metrics.csv")
+        if at is not None and at >= steps:
+            done.append((t, a, s))
+        else:
+            print(
+                f"left out {run}: {'not started' if at is None else f'at step {at}'} of {steps}",
+                file=sys.stderr,
+            )
+    if not done:
+        raise SystemExit(f"no run under {runs} reached {steps} steps")
+    return done
+
+
 def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
     with path.open(newline="") as f:
         rows = list(csv.DictReader(f))
@@ -215,6 +244,7 @@ def main() -> None:
     results.mkdir(parents=True, exist_ok=True)
     grid = [(t, a, s) for t in args.tasks for a in args.algos for s in args.seeds]
     if args.report:
+        grid = finished(grid, runs, args.steps)
         summary = [
             summarise(runs / t / run_name(a) / f"seed{s}" / "metrics.csv", t, a, s) for t, a, s in grid
         ]
@@ -245,7 +275,7 @@ def main() -> None:
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dest)
     for task in args.tasks:
-        task_runs = [runs / task / run_name(a) / f"seed{s}" for a in args.algos for s in args.seeds]
+        task_runs = [runs / t / run_name(a) / f"seed{s}" for t, a, s in grid if t == task]
         plot(task_runs, results / f"{task}_success.png", f"{task}: success vs steps")
         plot(
             task_runs,
@@ -255,7 +285,7 @@ def main() -> None:
         )
         if {"lgr2", "lgr2_no_her"} <= set(args.algos):
             plot(
-                [runs / task / a / f"seed{s}" for a in ("lgr2", "lgr2_no_her") for s in args.seeds],
+                [runs / t / a / f"seed{s}" for t, a, s in grid if t == task and a in ("lgr2", "lgr2_no_her")],
                 results / f"{task}_no_her.png",
                 f"{task}: HER ablation",
             )
