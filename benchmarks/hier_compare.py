@@ -12,7 +12,10 @@ preset's UTD 1 the two-level methods train ~70 steps/s alone on one core (20-35 
 share the box); with ``--set utd=0.1`` (the paper's regime: 10 batches per episode) ~360, so
 a 300k-step maze run is ~15 min. Run slices with --algos/--tasks/--seeds (resumable) and
 ``--jobs`` processes; ``--report`` rebuilds the summary and figures from the runs (success and
-final goal distance vs steps per task, the HER ablation).
+final goal distance vs steps per task, the HER ablation). ``--fresh N`` also evaluates every
+finished run's exported policy on N episodes seeded from 2,000,000 on (the trainer's evaluation
+set starts at 1,000,000; training episodes draw 32-bit hashed seeds), since the 20 evaluation
+episodes of training are one small, fixed sample.
 
     .venv/bin/python benchmarks/hier_compare.py --tasks maze --steps 300000 --set utd=0.1 --jobs 2
 """
@@ -28,8 +31,11 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from lgr2_ros.rl.config import parse_overrides
+
+FRESH_SEED = 2_000_000  # fresh episodes: outside the trainer's evaluation set (EVAL_SEED on)
 
 METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
 TASKS = ("maze", "pick_place")
@@ -127,6 +133,19 @@ def finished(grid: list[tuple[str, str, int]], runs: Path, steps: int) -> list[t
     return done
 
 
+def fresh_success(run: Path, task: str, episodes: int) -> float:
+    """Success of the run's exported policy on ``episodes`` episodes seeded from FRESH_SEED on."""
+    from lgr2_ros.rl.evaluation import evaluate
+    from lgr2_ros.rl.policy_io import load_policy
+    from lgr2_ros.rl.tasks import make_env
+
+    env = make_env(task)
+    try:
+        return evaluate(env, load_policy(run / "policy", env, task), episodes, FRESH_SEED)["success_rate"]
+    finally:
+        env.close()
+
+
 def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
     with path.open(newline="") as f:
         rows = list(csv.DictReader(f))
@@ -150,6 +169,7 @@ def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
         "steps_per_s": mean("steps_per_s"),
         "subgoal_distance": mean("train/subgoal_distance"),
         "hi_reward_drift": mean("train/hi_reward_drift"),
+        "fresh_success": "",
     }
 
 
@@ -166,6 +186,7 @@ def by_method(summary: list[dict]) -> list[dict]:
             return (round(float(np.mean(vals)), 3), round(float(np.std(vals)), 3)) if vals else ("", "")
 
         final, best, dist = stat("final_success"), stat("best_success"), stat("final_distance")
+        fresh = stat("fresh_success")
         out.append(
             {
                 "task": task,
@@ -178,6 +199,8 @@ def by_method(summary: list[dict]) -> list[dict]:
                 "final_per_seed": " / ".join(str(r["final_success"]) for r in rows),
                 "final_distance_mean": dist[0],
                 "final_distance_std": dist[1],
+                "fresh_mean": fresh[0],
+                "fresh_std": fresh[1],
                 "steps_per_s": stat("steps_per_s")[0],
                 "subgoal_distance": stat("subgoal_distance")[0],
                 "hi_reward_drift": stat("hi_reward_drift")[0],
@@ -236,7 +259,16 @@ def main() -> None:
     p.add_argument("--runs", default="runs/compare")
     p.add_argument("--results", default="results/hier_compare")
     p.add_argument("--report", action="store_true", help="no training: summary and plots of existing runs")
+    p.add_argument(
+        "--fresh",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also evaluate each finished run's policy on N held-out episodes (column fresh_success)",
+    )
     args = p.parse_args()
+    if args.fresh and "easy_maze" in args.tasks:
+        p.error("--fresh evaluates registered tasks; easy_maze is built by hier_bench, not make_env")
     runs, results = Path(args.runs), Path(args.results)
     overrides = parse_overrides(args.set)
     for spec in args.algos:
@@ -257,16 +289,25 @@ def main() -> None:
                 for t, a, s in grid
             ]
             summary = [f.result() for f in futures]
+    if args.fresh:
+        for row in tqdm(summary, desc=f"fresh evaluation, {args.fresh} episodes per run"):
+            run = runs / row["task"] / run_name(row["algo"]) / f"seed{row['seed']}"
+            row["fresh_success"] = fresh_success(run, row["task"], args.fresh)
     write_csv(results / "summary.csv", summary)
     methods = by_method(summary)
     write_csv(results / "by_method.csv", methods)
-    print("| task | method | seeds | final success | best evaluation | final per seed | final distance (m) |")
-    print("|---|---|---|---|---|---|---|")
+    fresh_head = f" fresh ({args.fresh} episodes) |" if args.fresh else ""
+    print(
+        "| task | method | seeds | final success | best evaluation | final per seed | final distance (m) |"
+        + fresh_head
+    )
+    print("|---|---|---|---|---|---|---|" + ("---|" if args.fresh else ""))
     for m in methods:
+        fresh_cell = f" {m['fresh_mean']:.2f} ± {m['fresh_std']:.2f} |" if args.fresh else ""
         print(
             f"| {m['task']} | `{m['algo']}` | {m['seeds']} | {m['final_mean']:.2f} ± {m['final_std']:.2f} | "
             f"{m['best_mean']:.2f} ± {m['best_std']:.2f} | {m['final_per_seed']} | "
-            f"{m['final_distance_mean']:.3f} ± {m['final_distance_std']:.3f} |"
+            f"{m['final_distance_mean']:.3f} ± {m['final_distance_std']:.3f} |{fresh_cell}"
         )
     for t, a, sd in grid:  # the per-run CSVs travel with the results (checkpoints stay in runs/)
         src = runs / t / run_name(a) / f"seed{sd}" / "metrics.csv"
