@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import shutil
 import subprocess
 import sys
@@ -134,16 +135,27 @@ def finished(grid: list[tuple[str, str, int]], runs: Path, steps: int) -> list[t
 
 
 def fresh_success(run: Path, task: str, episodes: int) -> float:
-    """Success of the run's exported policy on ``episodes`` episodes seeded from FRESH_SEED on."""
+    """Success of the run's exported policy on ``episodes`` episodes seeded from FRESH_SEED on.
+
+    Cached in ``<run>/fresh.json`` under the policy's metadata digest (which covers its weights'
+    digests), so a report re-evaluates only policies that changed."""
     from lgr2_ros.rl.evaluation import evaluate
-    from lgr2_ros.rl.policy_io import load_policy
+    from lgr2_ros.rl.policy_io import load_policy, sha256
     from lgr2_ros.rl.tasks import make_env
 
-    env = make_env(task)
-    try:
-        return evaluate(env, load_policy(run / "policy", env, task), episodes, FRESH_SEED)["success_rate"]
-    finally:
-        env.close()
+    key = f"{sha256(run / 'policy' / 'metadata.json')}:{episodes}:{FRESH_SEED}"
+    cache_path = run / "fresh.json"
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    if key not in cache:
+        env = make_env(task)
+        try:
+            cache[key] = evaluate(env, load_policy(run / "policy", env, task), episodes, FRESH_SEED)[
+                "success_rate"
+            ]
+        finally:
+            env.close()
+        cache_path.write_text(json.dumps(cache, indent=1))
+    return cache[key]
 
 
 def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
