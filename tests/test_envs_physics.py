@@ -106,42 +106,44 @@ def test_nan_inf_or_misshaped_actions_raise(pick: PickPlaceEnv, bad) -> None:
         pick.step(bad)
 
 
-def test_gripper_cannot_pass_through_a_maze_wall() -> None:
+CROSS = MazeLayout(11, 11, wall_col=5, wall_row=5, gates=((2, 5), (8, 5), (5, 2), (5, 8)))
+# The left face of the vertical wall; the fingers reach 1 cm either side of the grip point in x.
+WALL_LEFT_FACE = CROSS.cell_center(3, 5)[0] - 0.5 * CROSS.cell_size[0]
+
+
+@pytest.fixture
+def maze() -> MazeEnv:
+    """Start left of the vertical wall, in a row without a gate."""
     env = MazeEnv(width=64, height=48)
-    layout = MazeLayout(11, 11, wall_col=5, wall_row=5, gates=((2, 5), (8, 5), (5, 2), (5, 8)))
-    # Start left of the vertical wall in a row without a gate and push right at full speed.
-    env.reset(seed=0, options={"layout": layout, "start": (3, 4)})
-    wall_left_face = layout.cell_center(3, 5)[0] - 0.5 * layout.cell_size[0]
-    for _ in range(40):
-        env.step([1, 0, 0, CLOSED])
-        # The fingers (1 cm either side of the grip point in x) press into the wall by at
-        # most a few millimetres of soft-contact penetration under the full 50 N push.
-        assert env.grip_pos[0] + 0.010 < wall_left_face + 0.005
-    assert layout.cell_of(*env.grip_pos[:2]) == (3, 4)
-    # Through the gate in row 2 the same push gets across.
-    env.reset(seed=0, options={"layout": layout, "start": (2, 4)})
-    for _ in range(10):
-        env.step([1, 0, 0, CLOSED])
-    assert layout.cell_of(*env.grip_pos[:2])[1] > 5
+    env.reset(seed=0, options={"layout": CROSS, "start": (3, 4)})
+    yield env
     env.close()
 
 
-def test_maze_walls_are_frictionless_guides() -> None:
+def test_gripper_cannot_pass_through_a_maze_wall(maze: MazeEnv) -> None:
+    for _ in range(40):
+        maze.step([1, 0, 0, CLOSED])
+        # A few millimetres of soft-contact penetration under the full 50 N push at most.
+        assert maze.grip_pos[0] + 0.010 < WALL_LEFT_FACE + 0.005
+    assert CROSS.cell_of(*maze.grip_pos[:2]) == (3, 4)
+    # Through the gate in row 2 the same push gets across.
+    maze.reset(seed=0, options={"layout": CROSS, "start": (2, 4)})
+    for _ in range(10):
+        maze.step([1, 0, 0, CLOSED])
+    assert CROSS.cell_of(*maze.grip_pos[:2])[1] > 5
+
+
+def test_maze_walls_are_frictionless_guides(maze: MazeEnv) -> None:
     """Pressed into a wall at an angle the gripper slides along it (with the fingers' own
     friction it jams: under 2 mm of travel), still without passing through."""
-    env = MazeEnv(width=64, height=48)
-    layout = MazeLayout(11, 11, wall_col=5, wall_row=5, gates=((2, 5), (8, 5), (5, 2), (5, 8)))
-    env.reset(seed=0, options={"layout": layout, "start": (3, 4)})
-    wall_left_face = layout.cell_center(3, 5)[0] - 0.5 * layout.cell_size[0]
     for _ in range(6):
-        env.step([1, 0, 0, CLOSED])
-    y_at_wall = env.grip_pos[1]
+        maze.step([1, 0, 0, CLOSED])
+    y_at_wall = maze.grip_pos[1]
     for _ in range(4):
-        env.step([1, 0.3, 0, CLOSED])
-        assert env.grip_pos[0] + 0.010 < wall_left_face + 0.005
-    assert env.grip_pos[1] - y_at_wall > 0.02
-    assert layout.cell_of(*env.grip_pos[:2])[1] == 4
-    env.close()
+        maze.step([1, 0.3, 0, CLOSED])
+        assert maze.grip_pos[0] + 0.010 < WALL_LEFT_FACE + 0.005
+    assert maze.grip_pos[1] - y_at_wall > 0.02
+    assert CROSS.cell_of(*maze.grip_pos[:2])[1] == 4
 
 
 def test_maze_gripper_stays_at_table_height() -> None:
