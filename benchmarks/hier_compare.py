@@ -57,6 +57,11 @@ def run_name(spec: str) -> str:
     return spec.replace(":", "+").replace(",", "+")
 
 
+def run_dir(root: Path, task: str, spec: str, seed: int) -> Path:
+    """Where one (task, method, seed) run lives under ``root`` (runs or results)."""
+    return root / task / run_name(spec) / f"seed{seed}"
+
+
 def train(task: str, spec: str, seed: int, steps: int, preset: str, runs: Path, overrides: dict) -> dict:
     import torch
 
@@ -79,7 +84,7 @@ def train(task: str, spec: str, seed: int, steps: int, preset: str, runs: Path, 
             "extra": {**overrides.get("extra", {}), **options},
         },
     )
-    out = runs / task / run_name(spec) / f"seed{seed}"
+    out = run_dir(runs, task, spec, seed)
     Trainer(task, algo, seed, cfg, out, progress=False, tensorboard=False).train()
     return summarise(out / "metrics.csv", task, spec, seed)
 
@@ -100,7 +105,7 @@ def train_easy(spec: str, seed: int, steps: int, runs: Path) -> dict:
     extra = {"k": 5, "high_updates_ratio": 0.5, **options} if hierarchical else options
     cfg = make_config("cpu", {**EASY, "total_steps": steps, "extra": extra})
     env, eval_env = easy_maze(), easy_maze()
-    out = runs / "easy_maze" / run_name(spec) / f"seed{seed}" / "metrics.csv"
+    out = run_dir(runs, "easy_maze", spec, seed) / "metrics.csv"
     train_loop(algorithm_class(algo)(env, "maze", cfg, seed), env, eval_env, seed, steps, 600, csv_path=out)
     return summarise(out, "easy_maze", spec, seed)
 
@@ -120,7 +125,7 @@ def finished(grid: list[tuple[str, str, int]], runs: Path, steps: int) -> list[t
     so a grid trained across several sessions reports what is complete."""
     done = []
     for t, a, s in grid:
-        run = runs / t / run_name(a) / f"seed{s}"
+        run = run_dir(runs, t, a, s)
         at = last_step(run / "metrics.csv")
         if at is not None and at >= steps:
             done.append((t, a, s))
@@ -149,11 +154,10 @@ def fresh_success(run: Path, task: str, episodes: int) -> float:
     if key not in cache:
         env = make_env(task)
         try:
-            cache[key] = evaluate(env, load_policy(run / "policy", env, task), episodes, FRESH_SEED)[
-                "success_rate"
-            ]
+            result = evaluate(env, load_policy(run / "policy", env, task), episodes, FRESH_SEED)
         finally:
             env.close()
+        cache[key] = result["success_rate"]
         cache_path.write_text(json.dumps(cache, indent=1))
     return cache[key]
 
@@ -289,9 +293,7 @@ def main() -> None:
     grid = [(t, a, s) for t in args.tasks for a in args.algos for s in args.seeds]
     if args.report:
         grid = finished(grid, runs, args.steps)
-        summary = [
-            summarise(runs / t / run_name(a) / f"seed{s}" / "metrics.csv", t, a, s) for t, a, s in grid
-        ]
+        summary = [summarise(run_dir(runs, t, a, s) / "metrics.csv", t, a, s) for t, a, s in grid]
     else:
         with ProcessPoolExecutor(args.jobs) as pool:
             futures = [
@@ -303,7 +305,7 @@ def main() -> None:
             summary = [f.result() for f in futures]
     if args.fresh:
         for row in tqdm(summary, desc=f"fresh evaluation, {args.fresh} episodes per run"):
-            run = runs / row["task"] / run_name(row["algo"]) / f"seed{row['seed']}"
+            run = run_dir(runs, row["task"], row["algo"], row["seed"])
             row["fresh_success"] = fresh_success(run, row["task"], args.fresh)
     write_csv(results / "summary.csv", summary)
     methods = by_method(summary)
@@ -322,13 +324,13 @@ def main() -> None:
             f"{m['final_distance_mean']:.3f} ± {m['final_distance_std']:.3f} |{fresh_cell}"
         )
     for t, a, sd in grid:  # the per-run CSVs travel with the results (checkpoints stay in runs/)
-        src = runs / t / run_name(a) / f"seed{sd}" / "metrics.csv"
-        dest = results / t / run_name(a) / f"seed{sd}" / "metrics.csv"
+        src = run_dir(runs, t, a, sd) / "metrics.csv"
+        dest = run_dir(results, t, a, sd) / "metrics.csv"
         if src.resolve() != dest.resolve():
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dest)
     for task in args.tasks:
-        task_runs = [runs / t / run_name(a) / f"seed{s}" for t, a, s in grid if t == task]
+        task_runs = [run_dir(runs, t, a, s) for t, a, s in grid if t == task]
         plot(task_runs, results / f"{task}_success.png", f"{task}: success vs steps")
         plot(
             task_runs,
@@ -338,7 +340,7 @@ def main() -> None:
         )
         if {"lgr2", "lgr2_no_her"} <= set(args.algos):
             plot(
-                [runs / t / a / f"seed{s}" for t, a, s in grid if t == task and a in ("lgr2", "lgr2_no_her")],
+                [run_dir(runs, t, a, s) for t, a, s in grid if t == task and a in ("lgr2", "lgr2_no_her")],
                 results / f"{task}_no_her.png",
                 f"{task}: HER ablation",
             )
