@@ -61,6 +61,7 @@ def test_lockstep_episode_reaches_the_goal_and_the_bag_replays_the_summary(tmp_p
     summary = json.loads(r.stdout.strip().splitlines()[-1])
     assert summary["success_rate"] == 1.0 and summary["episodes"] == 2
     contents = read_bag(bag)
+    assert contents.summary["episodes"] == summary["episodes"]
     assert contents.summary["success_rate"] == summary["success_rate"]
     for key in ("time_to_success_s", "path_length_m", "command_jerk_rms"):
         assert math.isclose(contents.summary[key], summary[key], rel_tol=1e-9), key
@@ -225,7 +226,10 @@ def test_bench_ros_prints_ticks_and_latency_percentiles() -> None:
     ).stdout
     d = json.loads(out.strip().splitlines()[-1])
     assert d["lockstep_ticks_per_s"] > 25  # faster than real time, whatever the machine's load
-    assert 0 < d["latency_ms_p50"] <= d["latency_ms_p99"] <= d["latency_ms_max"] < 40
+    assert 0 < d["latency_ms_p50"] <= d["latency_ms_p99"] <= d["latency_ms_max"]
+    # The median command answers inside its 40 ms tick; the tail is the machine's (a CI box
+    # under load showed a 187 ms maximum), so it is reported, not bounded.
+    assert d["latency_ms_p50"] < 40
     assert d["latency_samples"] >= 25 and d["latency_rt_priority"] == 0
     assert d["gym_through_ros_steps_per_s"] > 0
 

@@ -1,9 +1,12 @@
 """``lgr2 bag-report BAG``: the evaluation summary recomputed from a bag alone, and a top view.
 
 Episodes are the windows the evaluator announced on /lgr2/status (``episode_end`` with the
-first and last tick stamps); the goal and tolerance are the /lgr2/reward_params in force
-at the episode's start; success, time to success, path length and jerk are recomputed from
-the recorded poses and commands with the same code the evaluator ran live.
+first and last tick stamps); the task, goal and tolerance are the ones its ``episode_start``
+carries (the planner's acknowledged goal the live metrics used: taking /lgr2/reward_params
+instead lost the first episode whenever that topic's first message was recorded after the
+episode had started, as happens under load); success, time to success, path length and
+jerk are recomputed from the recorded poses and commands with the same code the evaluator
+ran live.
 """
 
 from __future__ import annotations
@@ -80,18 +83,16 @@ def _latest_before(items: list[tuple[int, object]], t: int):
 
 
 def _episodes(msgs: dict) -> list[BagEpisode]:
-    starts = {kv["episode"]: t for t, kv in _events(msgs, "evaluate", "episode_start")}
+    starts = {kv["episode"]: kv for _, kv in _events(msgs, "evaluate", "episode_start")}
     out = []
-    for _, kv in _events(msgs, "evaluate", "episode_end"):
-        t_start = starts.get(kv["episode"])
-        params_msg = _latest_before(msgs.get(names.REWARD_PARAMS, []), t_start) if t_start else None
-        if params_msg is None:
+    for t_end, kv in _events(msgs, "evaluate", "episode_end"):
+        if kv["episode"] not in starts:
             continue
-        params = json.loads(params_msg.data)
-        task = params["task"]
-        goal = np.asarray(params["goal"], dtype=float)
+        start = starts[kv["episode"]]
+        task = start["task"]
+        goal = np.array([float(v) for v in start["goal"].split(",")])
         lo, hi = int(kv["start_ns"]), int(kv["end_ns"])
-        data = EpisodeData(goal=goal, tolerance=float(params["tolerance"]))
+        data = EpisodeData(goal=goal, tolerance=float(start["tolerance"]))
         objects = {
             _ns(m.header.stamp): np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
             for _, m in msgs.get(names.OBJECT_POSE, [])
@@ -119,7 +120,7 @@ def _episodes(msgs: dict) -> list[BagEpisode]:
             ):
                 answered.add(s)
                 data.add_command(s, np.array(m.position, dtype=float))
-        layout_msg = _latest_before(msgs.get(names.MAZE_LAYOUT, []), t_start)
+        layout_msg = _latest_before(msgs.get(names.MAZE_LAYOUT, []), t_end)
         if task == "maze" and layout_msg is not None:
             ep.layout = MazeLayout.from_dict(json.loads(layout_msg.data)["layout"])
         bins = [m for _, m in msgs.get(names.BIN_POSE, []) if lo <= _ns(m.header.stamp) <= hi]

@@ -253,6 +253,9 @@ class Evaluate(Lgr2Node):
             seed=ep["seed"],
             start_ns=start,
             instruction=text,
+            task=self.task,
+            goal=ack.values["goal"],  # what the live metrics use, so the bag report needs no
+            tolerance=ack.values["tolerance"],  # other topic to have arrived first
         )
         self._pause(False)
         try:
