@@ -35,8 +35,7 @@ import numpy as np
 from tqdm import tqdm
 
 from lgr2_ros.rl.config import parse_overrides
-
-FRESH_SEED = 2_000_000  # fresh episodes: outside the trainer's evaluation set (EVAL_SEED on)
+from lgr2_ros.rl.seeds import HELD_OUT_SEED
 
 METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
 TASKS = ("maze", "pick_place")
@@ -140,7 +139,7 @@ def finished(grid: list[tuple[str, str, int]], runs: Path, steps: int) -> list[t
 
 
 def fresh_success(run: Path, task: str, episodes: int) -> float:
-    """Success of the run's exported policy on ``episodes`` episodes seeded from FRESH_SEED on.
+    """Success of the run's exported policy on ``episodes`` episodes seeded from HELD_OUT_SEED on.
 
     Cached in ``<run>/fresh.json`` under the policy's metadata digest (which covers its weights'
     digests), so a report re-evaluates only policies that changed."""
@@ -148,13 +147,13 @@ def fresh_success(run: Path, task: str, episodes: int) -> float:
     from lgr2_ros.rl.policy_io import load_policy, sha256
     from lgr2_ros.rl.tasks import make_env
 
-    key = f"{sha256(run / 'policy' / 'metadata.json')}:{episodes}:{FRESH_SEED}"
+    key = f"{sha256(run / 'policy' / 'metadata.json')}:{episodes}:{HELD_OUT_SEED}"
     cache_path = run / "fresh.json"
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     if key not in cache:
         env = make_env(task)
         try:
-            result = evaluate(env, load_policy(run / "policy", env, task), episodes, FRESH_SEED)
+            result = evaluate(env, load_policy(run / "policy", env, task), episodes, HELD_OUT_SEED)
         finally:
             env.close()
         cache[key] = result["success_rate"]

@@ -23,8 +23,8 @@ import torch
 
 from lgr2_ros.rl import hierarchy, policy_io
 from lgr2_ros.rl.evaluation import run_episode
+from lgr2_ros.rl.seeds import EVAL_SEED
 from lgr2_ros.rl.tasks import make_env
-from lgr2_ros.rl.trainer import EVAL_SEED
 
 BINS = (0.0, 0.05, 0.1, 0.2, 0.4, np.inf)
 

@@ -10,6 +10,7 @@ import pytest
 
 from lgr2_ros.cli import main
 from lgr2_ros.rl.config import make_config
+from lgr2_ros.rl.seeds import EVAL_SEED, HELD_OUT_SEED
 from lgr2_ros.rl.tasks import make_env
 
 TINY = [
@@ -67,6 +68,8 @@ def test_train_evaluate_plot(tmp_path: Path, capsys) -> None:
     assert main(["evaluate", "--policy", str(exported), "--episodes", "3", "--seed", "7"]) == 0
     evaluated = last_json(capsys)
     assert evaluated["episodes"] == 3 and 0.0 <= evaluated["success_rate"] <= 1.0
+    assert main(["evaluate", "--policy", str(exported), "--episodes", "1"]) == 0
+    assert last_json(capsys)["seed"] == HELD_OUT_SEED != EVAL_SEED  # not the episodes training judged on
 
     png = tmp_path / "success.png"
     assert main(["plot", str(run), "--out", str(png)]) == 0

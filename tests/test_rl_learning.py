@@ -11,7 +11,8 @@ import time
 
 from lgr2_ros.rl.config import make_config
 from lgr2_ros.rl.evaluation import evaluate
-from lgr2_ros.rl.trainer import EVAL_SEED, Trainer
+from lgr2_ros.rl.seeds import EVAL_SEED
+from lgr2_ros.rl.trainer import Trainer
 
 
 def test_sac_her_learns_reach(tmp_path) -> None:

@@ -7,11 +7,18 @@ import json
 import sys
 from pathlib import Path
 
+from lgr2_ros.rl.seeds import HELD_OUT_SEED
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", required=True, help="exported policy folder, e.g. policies/reach/sac")
     parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=1_000_000, help="episode i is reset with seed + i")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=HELD_OUT_SEED,
+        help="episode i is reset with seed + i (default: held out from training and its evaluations)",
+    )
     parser.add_argument(
         "--reward-params",
         default=None,

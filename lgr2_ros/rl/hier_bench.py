@@ -22,8 +22,9 @@ import numpy as np
 from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.rl.algorithm import Algorithm, register_algorithm
 from lgr2_ros.rl.evaluation import evaluate
+from lgr2_ros.rl.seeds import EVAL_SEED
 from lgr2_ros.rl.tasks import make_env
-from lgr2_ros.rl.trainer import EVAL_SEED, episode_seed
+from lgr2_ros.rl.trainer import episode_seed
 
 HIER_ALGORITHMS = {
     "lgr2": "lgr2_ros.rl.lgr2:LGR2",

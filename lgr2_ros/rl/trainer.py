@@ -28,11 +28,11 @@ from tqdm import tqdm
 from lgr2_ros.rl.algorithm import Algorithm, algorithm_class
 from lgr2_ros.rl.config import Config, save_config
 from lgr2_ros.rl.evaluation import evaluate
+from lgr2_ros.rl.seeds import EVAL_SEED
 from lgr2_ros.rl.tasks import make_env
 
 CHECKPOINT = "checkpoint.pt"
 METRICS_CSV = "metrics.csv"
-EVAL_SEED = 1_000_000  # evaluation episode i uses EVAL_SEED + i, the same set for every run
 # Config keys a resumed run may change (more steps, other logging cadence, other thread count).
 RESUMABLE_CHANGES = {"total_steps", "eval_every_steps", "eval_episodes", "checkpoint_every_steps", "threads"}
 
