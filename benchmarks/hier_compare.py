@@ -224,6 +224,29 @@ def by_method(summary: list[dict]) -> list[dict]:
     return out
 
 
+def print_tables(methods: list[dict], steps: int, fresh: int) -> None:
+    """One markdown table per task, the README's columns (std over seeds)."""
+
+    def cell(v: float | str, fmt: str) -> str:
+        return "" if v == "" else format(v, fmt)
+
+    for task in dict.fromkeys(m["task"] for m in methods):
+        print(
+            f"\n{task}\n\n| method | seeds | success at {steps // 1000}k (mean ± std) | best evaluation | "
+            f"final per seed | {fresh} fresh episodes | final distance (m) | steps/s | subgoal distance | "
+            "reward drift |\n|---|---|---|---|---|---|---|---|---|---|"
+        )
+        for m in (m for m in methods if m["task"] == task):
+            fresh_cell = f"{m['fresh_mean']:.2f} ± {m['fresh_std']:.2f}" if m["fresh_mean"] != "" else ""
+            sub = cell(m["subgoal_distance"], ".3f")
+            print(
+                f"| `{m['algo']}` | {m['seeds']} | {m['final_mean']:.2f} ± {m['final_std']:.2f} | "
+                f"{m['best_mean']:.2f} ± {m['best_std']:.2f} | {m['final_per_seed']} | {fresh_cell} | "
+                f"{m['final_distance_mean']:.3f} | {cell(m['steps_per_s'], '.0f')} | "
+                f"{sub + ' m' if sub else ''} | {cell(m['hi_reward_drift'], '.3f')} |"
+            )
+
+
 def write_csv(path: Path, rows: list[dict]) -> None:
     with path.open("w", newline="") as f:
         writer = csv.DictWriter(f, list(rows[0]))
@@ -309,19 +332,7 @@ def main() -> None:
     write_csv(results / "summary.csv", summary)
     methods = by_method(summary)
     write_csv(results / "by_method.csv", methods)
-    fresh_head = f" fresh ({args.fresh} episodes) |" if args.fresh else ""
-    print(
-        "| task | method | seeds | final success | best evaluation | final per seed | final distance (m) |"
-        + fresh_head
-    )
-    print("|---|---|---|---|---|---|---|" + ("---|" if args.fresh else ""))
-    for m in methods:
-        fresh_cell = f" {m['fresh_mean']:.2f} ± {m['fresh_std']:.2f} |" if args.fresh else ""
-        print(
-            f"| {m['task']} | `{m['algo']}` | {m['seeds']} | {m['final_mean']:.2f} ± {m['final_std']:.2f} | "
-            f"{m['best_mean']:.2f} ± {m['best_std']:.2f} | {m['final_per_seed']} | "
-            f"{m['final_distance_mean']:.3f} ± {m['final_distance_std']:.3f} |{fresh_cell}"
-        )
+    print_tables(methods, args.steps, args.fresh)
     for t, a, sd in grid:  # the per-run CSVs travel with the results (checkpoints stay in runs/)
         src = run_dir(runs, t, a, sd) / "metrics.csv"
         dest = run_dir(results, t, a, sd) / "metrics.csv"
