@@ -70,6 +70,8 @@ def test_train_evaluate_plot(tmp_path: Path, capsys) -> None:
     assert evaluated["episodes"] == 3 and 0.0 <= evaluated["success_rate"] <= 1.0
     assert main(["evaluate", "--policy", str(exported), "--episodes", "1"]) == 0
     assert last_json(capsys)["seed"] == HELD_OUT_SEED != EVAL_SEED  # not the episodes training judged on
+    assert main(["evaluate", "--policy", str(exported), "--episodes", "1", "--controller-limits"]) == 0
+    assert last_json(capsys)["controller_limits"] is True
 
     png = tmp_path / "success.png"
     assert main(["plot", str(run), "--out", str(png)]) == 0

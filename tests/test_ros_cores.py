@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lgr2_ros.control.limits import CommandLimiter, LimitConfig, Watchdog
+from lgr2_ros.control.limits import CommandLimiter, LimitConfig, LimitedPolicy, Watchdog
 from lgr2_ros.graph.bridge import LockstepGate, SimBridgeCore
 from lgr2_ros.graph.controller import SubgoalPairing
 from lgr2_ros.graph.planner import PlannerCore
@@ -41,6 +41,30 @@ def test_limiter_passes_small_commands_unchanged_and_stop_holds_the_gripper() ->
     assert lim.stop().tolist() == [0.0, 0.0, 0.0, -1.0]
     with pytest.raises(ValueError, match="max_speed"):
         LimitConfig(max_speed=0.0)
+
+
+class _FullSpeed:
+    """A policy that always asks for the full action on every axis (faster than the limits)."""
+
+    def __init__(self) -> None:
+        self.resets = 0
+
+    def reset(self) -> None:
+        self.resets += 1
+
+    def act(self, obs) -> np.ndarray:
+        return np.array([1.0, 1.0, 1.0, 0.5])
+
+
+def test_limited_policy_ramps_up_to_the_speed_limit_and_starts_again_after_reset() -> None:
+    cfg = LimitConfig(max_speed=1.0, max_accel=10.0)
+    inner = _FullSpeed()
+    p = LimitedPolicy(inner, cfg)
+    speeds = [np.linalg.norm(p.act({})[:3]) * cfg.action_scale / cfg.dt for _ in range(5)]
+    assert speeds == pytest.approx([0.4, 0.8, 1.0, 1.0, 1.0])  # 0.4 m/s per tick, then the cap
+    p.reset()
+    assert inner.resets == 1
+    assert np.linalg.norm(p.act({})[:3]) * cfg.action_scale / cfg.dt == pytest.approx(0.4)
 
 
 def test_watchdog_reports_stale_and_never_seen_inputs() -> None:

@@ -77,6 +77,24 @@ class CommandLimiter:
         return np.array([*(v * c.dt / c.action_scale), self.grip]), reasons
 
 
+class LimitedPolicy:
+    """A policy whose actions pass the controller's limiter, as they do on the deployed graph.
+
+    Lets an in-process evaluation show what the limits cost a policy trained without them.
+    """
+
+    def __init__(self, policy, config: LimitConfig | None = None) -> None:
+        self.policy = policy
+        self.limiter = CommandLimiter(config)
+
+    def reset(self) -> None:
+        self.policy.reset()
+        self.limiter.reset()
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        return self.limiter.limit(self.policy.act(obs))[0]
+
+
 class Watchdog:
     """Ages of named inputs on a monotonic clock; an input older than its timeout is stale.
 

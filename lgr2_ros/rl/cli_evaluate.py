@@ -25,6 +25,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="RewardParams JSON: evaluate on its goal g* (reset option 'goal') instead of random goals",
     )
     parser.add_argument(
+        "--controller-limits",
+        action="store_true",
+        help="pass every action through the controller node's default speed/acceleration limits",
+    )
+    parser.add_argument(
         "--through-ros",
         action="store_true",
         help="run the episodes through a lockstep sim_bridge it starts (observations as deployed)",
@@ -53,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
         else:
             env = make_env(task)
         policy = load_policy(args.policy, env=env, task=task)
+        if args.controller_limits:
+            from lgr2_ros.control.limits import LimitedPolicy
+
+            policy = LimitedPolicy(policy)
     except PolicyLoadError as exc:
         print(f"lgr2 evaluate: {exc}", file=sys.stderr)
         return 2
@@ -66,5 +75,10 @@ def run(args: argparse.Namespace) -> int:
         result = evaluate(env, policy, args.episodes, args.seed, options)
     finally:
         env.close()
-    print(json.dumps({"policy": str(args.policy), "task": task, "algorithm": meta["algorithm"], **result}))
+    limits = {"controller_limits": True} if args.controller_limits else {}
+    print(
+        json.dumps(
+            {"policy": str(args.policy), "task": task, "algorithm": meta["algorithm"], **limits, **result}
+        )
+    )
     return 0
