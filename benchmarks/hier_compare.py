@@ -233,8 +233,8 @@ def print_tables(methods: list[dict], steps: int, fresh: int) -> None:
     for task in dict.fromkeys(m["task"] for m in methods):
         print(
             f"\n{task}\n\n| method | seeds | success at {steps // 1000}k (mean ± std) | best evaluation | "
-            f"final per seed | {fresh or 'no'} fresh episodes | final distance (m) | steps/s | subgoal distance | "
-            "reward drift |\n|---|---|---|---|---|---|---|---|---|---|"
+            f"final per seed | {fresh or 'no'} fresh episodes | final distance (m) | steps/s | "
+            "subgoal distance | reward drift |\n|---|---|---|---|---|---|---|---|---|---|"
         )
         for m in (m for m in methods if m["task"] == task):
             fresh_cell = f"{m['fresh_mean']:.2f} ± {m['fresh_std']:.2f}" if m["fresh_mean"] != "" else ""
