@@ -20,7 +20,7 @@ EPS = 0.05
 K, H, G = 3, 9, 3
 
 
-def r_phi(achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
+def r_phi(achieved: np.ndarray, goal: np.ndarray, obs: np.ndarray | None = None) -> np.ndarray:
     return -(np.linalg.norm(achieved - goal, axis=-1) > EPS).astype(np.float32)
 
 

@@ -20,7 +20,7 @@ def tagged_episode(ep: int, length: int = H) -> tuple[np.ndarray, ...]:
     return obs, ag, goal, action
 
 
-def reward_fn(achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
+def reward_fn(achieved: np.ndarray, goal: np.ndarray, obs: np.ndarray | None = None) -> np.ndarray:
     return -(np.linalg.norm(achieved - goal, axis=-1) > 0.5).astype(np.float32)
 
 
@@ -63,7 +63,7 @@ def test_rewards_are_recomputed_with_the_plugged_in_function(buffer: EpisodeRepl
     hit = b.goal_t == b.t + 1
     assert hit.any() and np.all(b.reward[hit] == 0.0)
     np.testing.assert_array_equal(b.next_obs, buffer.obs[b.episode, b.t + 1])
-    buffer.reward_fn = lambda achieved, goal: np.full(len(goal), 7.0, np.float32)
+    buffer.reward_fn = lambda achieved, goal, obs: np.full(len(goal), 7.0, np.float32)
     assert np.all(buffer.sample(16, np.random.default_rng(2)).reward == 7.0)
 
 

@@ -39,6 +39,7 @@ if TYPE_CHECKING:
 SCHEMA_VERSION = 1
 MAX_WEIGHT = 10.0
 MAX_WAYPOINTS = 32
+MAX_SUBGOAL_REACH = 1.0  # m; the maze grid's diagonal is 0.74 m
 GOAL_SOURCES = ("instruction", "env")
 _PROVENANCE = ("instruction", "description", "program", "backend", "model", "prompt_version", "prompt_hash")
 # Points may sit this far outside a limit (float noise from cm/mm conversion).
@@ -53,6 +54,8 @@ class RewardParams:
     targets [microwave, knob_a, knob_b] for kitchen. ``goal_source`` is "env" only for a bin
     placed at random each episode: then the environment's desired goal (its bin centre)
     replaces ``goal`` (which shows the table-centre bin for reference).
+    ``route_weight`` and ``subgoal_reach`` (maze only) are the terms of r_phi that read the
+    maze's walls from the observation (``reward.py``).
     """
 
     task: str
@@ -61,6 +64,8 @@ class RewardParams:
     waypoints: list[list[float]] = field(default_factory=list)
     distance_weight: float = 0.0
     waypoint_weight: float = 0.0
+    route_weight: float = 0.0
+    subgoal_reach: float | None = None
     goal_source: str = "instruction"
     goal_cell: list[int] | None = None
     room: str | None = None
@@ -121,10 +126,15 @@ class RewardParams:
             raise ValidationError(
                 f"tolerance {tol:g} must be positive and at most 4x the task's {task_spec.tolerance:g}"
             )
-        for name in ("distance_weight", "waypoint_weight"):
+        for name in ("distance_weight", "waypoint_weight", "route_weight"):
             w = _scalar(getattr(self, name), name)
             if not 0.0 <= w <= MAX_WEIGHT:
                 raise ValidationError(f"{name} {w:g} must lie in [0, {MAX_WEIGHT:g}]")
+        reach = None
+        if self.subgoal_reach is not None:
+            reach = _scalar(self.subgoal_reach, "subgoal_reach")
+            if not 0.0 < reach <= MAX_SUBGOAL_REACH:
+                raise ValidationError(f"subgoal_reach {reach:g} m must lie in (0, {MAX_SUBGOAL_REACH:g}] m")
         if self.goal_source not in GOAL_SOURCES:
             raise ValidationError(f"goal_source {self.goal_source!r} is not one of {', '.join(GOAL_SOURCES)}")
         if self.goal_source == "env" and self.task != "bin":
@@ -132,10 +142,17 @@ class RewardParams:
         for name in _PROVENANCE:
             if not isinstance(getattr(self, name), str):
                 raise ValidationError(f"{name} must be a string, got {getattr(self, name)!r}")
-        for name, owner in (("goal_cell", "maze"), ("room", "maze"), ("bin_center", "bin")):
+        for name, owner in (
+            ("goal_cell", "maze"),
+            ("room", "maze"),
+            ("bin_center", "bin"),
+            ("subgoal_reach", "maze"),
+        ):
             if self.task != owner and getattr(self, name) is not None:
                 raise ValidationError(f"{name} belongs to the {owner} task, not {self.task}")
-        updates: dict[str, Any] = {"goal": goal, "waypoints": wps, "tolerance": tol}
+        if self.task != "maze" and self.route_weight:
+            raise ValidationError("route_weight belongs to the maze task, not " + self.task)
+        updates: dict[str, Any] = {"goal": goal, "waypoints": wps, "tolerance": tol, "subgoal_reach": reach}
         if self.task == "kitchen":
             for i, p in enumerate([*wps, goal]):
                 _check_kitchen(p, "goal" if i == len(wps) else f"waypoint {i + 1}")

@@ -1,6 +1,7 @@
 """r_phi: the language reward as a vectorised numpy function over batches of achieved goals.
 
-    r_phi(ag, g) = -1{d(ag, g) > eps} - w_d * d(ag, g) - w_p * togo(ag, path(g))
+    r_phi(ag, g, s) = -1{d(ag, g) > eps} - w_d * d(ag, g) - w_p * togo(ag, path(g))
+                      - w_r * route(ag, g | s) - 1{ag out of reach of s}
 
 - ``d`` is the task's goal distance: the Euclidean norm for the xyz tasks; for the kitchen
   the largest of the per-sub-task norms (microwave, knob), so d <= eps means every
@@ -9,11 +10,20 @@
   distance from ``ag`` to the nearest point of the polyline plus the path length left from
   there. It grows away from the path and shrinks towards the goal, so it densifies the
   reward along the instructed route; with no waypoints it is the distance to ``g``.
-- ``w_d`` and ``w_p`` default to 0, so the default r_phi is exactly the task's sparse reward.
+- maze only, both read the walls from the observation ``s`` the transition starts from
+  (``maze_route``): ``route`` is the length of the shortest route from ``ag`` to ``g``
+  through the maze's gates; "out of reach" (with ``subgoal_reach`` R set) means farther
+  than R from the gripper in ``s`` or behind a wall from it. For the higher level ``ag`` is
+  its subgoal g_t and ``s`` is s_t, so this is the paper's r^H(s_t, g*, g_t): it asks for
+  subgoals the lower level can walk to in a straight line and that shorten the route, and
+  it still never looks at what a lower policy did.
+- ``w_d``, ``w_p`` and ``w_r`` default to 0 and R to None, so the default r_phi is exactly
+  the task's sparse reward.
 
-The reward depends only on achieved goals and goals, never on the policy, so relabelled
-higher-level transitions stay stationary (DESIGN.md section 5). For HER the goal argument
-replaces g* per sample; the waypoints, tolerance and weights stay those of the instruction.
+The reward depends only on achieved goals, goals and the observed layout, never on the
+policy, so relabelled higher-level transitions stay stationary (DESIGN.md section 5). For
+HER the goal argument replaces g* per sample; the waypoints, tolerance and weights stay
+those of the instruction.
 """
 
 from __future__ import annotations
@@ -22,6 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lgr2_ros.language.maze_route import Mazes
 from lgr2_ros.language.tasks import spec
 
 if TYPE_CHECKING:
@@ -29,9 +40,10 @@ if TYPE_CHECKING:
 
 
 class RewardFunction:
-    """``f(achieved)`` or ``f(achieved, goal)``: (N, G) [, (N, G) or (G,)] -> (N,) float32 rewards.
+    """``f(achieved[, goal][, obs=])``: (N, G) [, (N, G) or (G,)] [, (N, obs_dim)] -> (N,) float32.
 
-    A single (G,) achieved goal gives a 0-d result. Built by ``RewardParams.compile()``.
+    A single (G,) achieved goal gives a 0-d result. ``obs`` is needed (and only read) when a
+    term uses the maze's walls (``needs_obs``). Built by ``RewardParams.compile()``.
     """
 
     def __init__(self, params: RewardParams) -> None:
@@ -40,6 +52,9 @@ class RewardFunction:
         self.tolerance = float(params.tolerance)
         self.distance_weight = float(params.distance_weight)
         self.waypoint_weight = float(params.waypoint_weight)
+        self.route_weight = float(params.route_weight)
+        self.subgoal_reach = None if params.subgoal_reach is None else float(params.subgoal_reach)
+        self.needs_obs = bool(self.route_weight) or self.subgoal_reach is not None
         self.goal_dim = task.goal_dim
         self._groups = [np.asarray(g) for g in task.groups]
         self._goal = None if params.goal_source == "env" else np.asarray(params.goal, dtype=np.float64)
@@ -88,11 +103,38 @@ class RewardFunction:
         after = np.cumsum(seg_len[..., ::-1], axis=-1)[..., ::-1] - seg_len
         return np.min(off + (1.0 - t) * seg_len + after, axis=-1)
 
-    def __call__(self, achieved: np.ndarray, goal: np.ndarray | None = None) -> np.ndarray:
+    def maze_terms(self, achieved: np.ndarray, goal: np.ndarray | None, obs: np.ndarray | None) -> np.ndarray:
+        """w_r * route + the out-of-reach cost, shape achieved.shape[:-1] (see the module docstring)."""
+        if obs is None:
+            raise ValueError(
+                "this r_phi reads the maze's walls from the observation "
+                "(route_weight or subgoal_reach): pass obs="
+            )
+        a = self._achieved(achieved)
+        shape = a.shape[:-1]
+        flat = a.reshape(-1, self.goal_dim)
+        o = np.asarray(obs, dtype=np.float64)
+        o = np.broadcast_to(o, (*shape, o.shape[-1])).reshape(flat.shape[0], -1)
+        mazes = Mazes.from_obs(o)
+        cost = np.zeros(flat.shape[0])
+        if self.route_weight:
+            g = np.broadcast_to(self._goal_for(a, goal), a.shape).reshape(flat.shape)
+            cost += self.route_weight * mazes.route_distance(flat, g)
+        if self.subgoal_reach is not None:
+            grip = o[:, :3]
+            far = np.linalg.norm(flat - grip, axis=-1) > self.subgoal_reach
+            cost += far | ~mazes.line_of_sight(grip, flat)
+        return cost.reshape(shape)
+
+    def __call__(
+        self, achieved: np.ndarray, goal: np.ndarray | None = None, obs: np.ndarray | None = None
+    ) -> np.ndarray:
         d = self.distance(achieved, goal)
         r = -(d > self.tolerance).astype(np.float64)
         if self.distance_weight:
             r = r - self.distance_weight * d
         if self.waypoint_weight:
             r = r - self.waypoint_weight * self.togo(achieved, goal)
+        if self.needs_obs:
+            r = r - self.maze_terms(achieved, goal, obs)
         return r.astype(np.float32)

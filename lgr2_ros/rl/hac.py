@@ -34,7 +34,7 @@ class HAC(Hierarchical):
     def high_reward_low(self) -> float | None:
         return -float(self.k)
 
-    def segment_reward(self, reached, subgoal, goal, env_return) -> np.ndarray:
+    def segment_reward(self, obs, reached, subgoal, goal, env_return) -> np.ndarray:
         return np.asarray(self.low_reward(reached, goal), np.float32)
 
     def high_rows(self, ep: HierEpisode) -> HighRows:

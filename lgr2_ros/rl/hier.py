@@ -24,5 +24,5 @@ class HIER(Hierarchical):
     def high_reward_low(self) -> float | None:
         return -float(self.k)
 
-    def segment_reward(self, reached, subgoal, goal, env_return) -> np.ndarray:
+    def segment_reward(self, obs, reached, subgoal, goal, env_return) -> np.ndarray:
         return np.asarray(env_return, np.float32)

@@ -386,9 +386,14 @@ class Hierarchical(Algorithm):
 
     @abstractmethod
     def segment_reward(
-        self, reached: np.ndarray, subgoal: np.ndarray, goal: np.ndarray, env_return: np.ndarray
+        self,
+        obs: np.ndarray,
+        reached: np.ndarray,
+        subgoal: np.ndarray,
+        goal: np.ndarray,
+        env_return: np.ndarray,
     ) -> np.ndarray:
-        """The higher-level reward this method gives a segment, for the drift measurement."""
+        """The higher-level reward this method gives a segment from s_t (``obs``), for the drift probe."""
 
     def high_rows(self, ep: HierEpisode) -> HighRows:
         """One row per segment: (s_t, g*, g_t, sum of the k lower rewards, s_{t+k})."""
@@ -515,7 +520,7 @@ class Hierarchical(Algorithm):
         """The probe segments' higher-level rewards with ``low(obs, subgoal) -> action`` as the lower
         policy, re-simulated in ``env`` (the training env between two episodes: each reset is seeded)."""
         reached, env_return = self.probe.rerun(env, low, self.k)
-        return self.segment_reward(reached, self.probe.subgoal, self.probe.goal, env_return)
+        return self.segment_reward(self.probe.obs, reached, self.probe.subgoal, self.probe.goal, env_return)
 
     def measure_drift(self, env: gym.Env) -> float:
         """Mean |r(current lower policy) - r(lower policy at the previous measurement)| on the probe."""

@@ -5,8 +5,8 @@ achieved goal of every tick, so hindsight goals come from the same higher-level
 trajectory. At sample time the reward is
 
 - ``reward_fn is None`` (HIER): the stored reward, the sum of the k lower rewards;
-- otherwise (LGR2, HAC): ``reward_fn(point, goal)`` recomputed for the (possibly relabeled)
-  goal, with ``point`` the achieved goal reached at the end of the segment
+- otherwise (LGR2, HAC): ``reward_fn(point, goal, obs=s_t)`` recomputed for the (possibly
+  relabeled) goal, with ``point`` the achieved goal reached at the end of the segment
   (``score_on="reached"``) or the subgoal itself (``score_on="subgoal"``).
 
 Nothing here looks at a policy: the reward of a stored row is a function of the stored
@@ -112,12 +112,13 @@ class HighReplay:
         future = end + (rng.random(batch_size) * (length - end + 1)).astype(np.int64)
         goal[her] = self.ag[ep[her], future[her]]
         reward = self.reward[ep, row].copy()
+        obs = self.obs[ep, row]
         if self.reward_fn is not None:
             point = self.ag[ep, end] if self.score_on == "reached" else self.subgoal[ep, row]
-            scored = np.asarray(self.reward_fn(point, goal), np.float32)
+            scored = np.asarray(self.reward_fn(point, goal, obs=obs), np.float32)
             reward = np.where(fixed, reward, scored)
         return Batch(
-            obs=self.obs[ep, row],
+            obs=obs,
             goal=goal,
             action=self.action[ep, row],
             reward=reward.astype(np.float32),

@@ -23,7 +23,7 @@ from lgr2_ros.rl.sac_her import SACHER
 
 
 def language_reward(env: gym.Env, reward_params: str | dict | None) -> tuple[RewardFn, dict | None]:
-    """r_phi as ``(achieved (N, G), goal (N, G)) -> (N,)`` and the parameters it came from."""
+    """r_phi as ``(achieved (N, G), goal (N, G), obs=(N, obs_dim)) -> (N,)`` and its parameters."""
     if reward_params is None:
         return env_reward_fn(env), None
     from lgr2_ros.language import RewardParams
@@ -32,8 +32,8 @@ def language_reward(env: gym.Env, reward_params: str | dict | None) -> tuple[Rew
     params = RewardParams.from_dict(data)  # from_dict re-validates: a hand-edited file is not trusted
     r_phi = params.compile()
 
-    def reward(achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        return np.asarray(r_phi(achieved, goal), np.float32)
+    def reward(achieved: np.ndarray, goal: np.ndarray, obs: np.ndarray | None = None) -> np.ndarray:
+        return np.asarray(r_phi(achieved, goal, obs=obs), np.float32)
 
     return reward, params.to_dict()
 

@@ -38,9 +38,9 @@ class LGR2(Hierarchical):
         dense = p.get("distance_weight", 0.0) or p.get("waypoint_weight", 0.0)
         return None if dense else -1.0
 
-    def segment_reward(self, reached, subgoal, goal, env_return) -> np.ndarray:
+    def segment_reward(self, obs, reached, subgoal, goal, env_return) -> np.ndarray:
         point = reached if self.opts.rphi_on == "reached" else subgoal
-        return np.asarray(self.r_phi(point, goal), np.float32)
+        return np.asarray(self.r_phi(point, goal, obs=obs), np.float32)
 
     def extra_metadata(self) -> dict:
         return {

@@ -4,7 +4,8 @@ Whole episodes live in preallocated numpy ring buffers: observations and achieve
 have T+1 entries per episode, actions and desired goals T. Relabeling happens when a
 batch is drawn, so the reward is always recomputed by the *current* reward function:
 the environment's sparse ``compute_reward`` by default, or any plug-in with the same
-signature (the language stage's r_phi), ``reward_fn(achieved (N, G), goal (N, G)) -> (N,)``.
+signature (the language stage's r_phi), ``reward_fn(achieved (N, G), goal (N, G), obs=(N, obs_dim))
+-> (N,)``; ``obs`` is the observation the transition starts from (the maze's r_phi reads its walls).
 """
 
 from __future__ import annotations
@@ -14,14 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-RewardFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+RewardFn = Callable[..., np.ndarray]
 
 
 def env_reward_fn(env) -> RewardFn:
     """The task's own vectorised sparse reward behind the r_phi interface."""
     compute = env.unwrapped.compute_reward
 
-    def reward(achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    def reward(achieved: np.ndarray, goal: np.ndarray, obs: np.ndarray | None = None) -> np.ndarray:
         return np.asarray(compute(achieved, goal, {}), np.float32)
 
     return reward
@@ -104,9 +105,10 @@ class EpisodeReplay:
         future = t + 1 + (rng.random(batch_size) * (length - t)).astype(np.int64)
         goal[her] = self.ag[ep[her], future[her]]
         next_ag = self.ag[ep, t + 1]
-        reward = np.asarray(self.reward_fn(next_ag, goal), np.float32)
+        obs = self.obs[ep, t]
+        reward = np.asarray(self.reward_fn(next_ag, goal, obs=obs), np.float32)
         return Batch(
-            obs=self.obs[ep, t],
+            obs=obs,
             goal=goal,
             action=self.action[ep, t],
             reward=reward,
