@@ -38,12 +38,21 @@ def language_reward(env: gym.Env, reward_params: str | dict | None) -> tuple[Rew
     return reward, params.to_dict()
 
 
+def reward_floor(reward_params: dict | None) -> float | None:
+    """The most negative one-step r_phi: -1 for the sparse reward, None (unbounded) with dense terms,
+    so that TD targets are clipped to the sparse return range only when that is the range."""
+    p = reward_params or {}
+    dense = ("distance_weight", "waypoint_weight", "route_weight", "subgoal_reach")
+    return None if any(p.get(k) for k in dense) else -1.0
+
+
 class L2R(SACHER):
     name: ClassVar[str] = "l2r"
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         reward_fn, self.reward_params = language_reward(env, cfg.extra.get("reward_params"))
-        super().__init__(env, task, cfg, seed, reward_fn=reward_fn)
+        floor = reward_floor(self.reward_params)
+        super().__init__(env, task, cfg, seed, reward_fn=reward_fn, reward_low=floor)
 
     def metadata(self, info: dict) -> dict:
         return {

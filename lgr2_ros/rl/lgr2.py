@@ -18,7 +18,7 @@ import numpy as np
 
 from lgr2_ros.rl.config import Config
 from lgr2_ros.rl.hierarchy import Hierarchical
-from lgr2_ros.rl.l2r import language_reward
+from lgr2_ros.rl.l2r import language_reward, reward_floor
 from lgr2_ros.rl.replay import RewardFn
 
 
@@ -34,9 +34,7 @@ class LGR2(Hierarchical):
         return self.r_phi, self.opts.rphi_on, self.cfg.relabel_k if self.hindsight else 0
 
     def high_reward_low(self) -> float | None:
-        p = self.reward_params or {}
-        dense = p.get("distance_weight", 0.0) or p.get("waypoint_weight", 0.0)
-        return None if dense else -1.0
+        return reward_floor(self.reward_params)
 
     def segment_reward(self, obs, reached, subgoal, goal, env_return) -> np.ndarray:
         point = reached if self.opts.rphi_on == "reached" else subgoal

@@ -42,13 +42,22 @@ class SACHER(Algorithm):
     name: ClassVar[str] = "sac"
 
     def __init__(
-        self, env: gym.Env, task: str, cfg: Config, seed: int, reward_fn: RewardFn | None = None
+        self,
+        env: gym.Env,
+        task: str,
+        cfg: Config,
+        seed: int,
+        reward_fn: RewardFn | None = None,
+        reward_low: float | None = -1.0,
     ) -> None:
+        """``reward_low``: the most negative reward of one step, None when unbounded (see SACAgent)."""
         super().__init__(env, task, cfg, seed)
         self.horizon = horizon(env)
         self.reward_fn = reward_fn or env_reward_fn(env)
         self.rng = np.random.default_rng(seed)
-        self.agent = SACAgent(self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high)
+        self.agent = SACAgent(
+            self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high, reward_low
+        )
         self.replay = EpisodeReplay(
             cfg.buffer_size,
             self.horizon,
