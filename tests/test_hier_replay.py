@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from lgr2_ros.language import RewardParams, translate
 from lgr2_ros.rl.config import make_config
 from lgr2_ros.rl.hier import HIER
 from lgr2_ros.rl.hier_bench import easy_maze
@@ -113,10 +114,15 @@ def collect(algo, env, n: int = 3) -> None:
         algo.collect_episode(env, 100 + i, random_actions=i == 0)
 
 
+ROUTE = "go to the bottom right room through the gates, subgoals within 20 cm"
+
+
 @pytest.mark.parametrize("cls", [LGR2, LGR2NoHER])
-def test_higher_level_rewards_do_not_depend_on_the_lower_policy(cls, maze_env) -> None:
+@pytest.mark.parametrize("instruction", [None, ROUTE])
+def test_higher_level_rewards_do_not_depend_on_the_lower_policy(cls, instruction, maze_env) -> None:
     torch.manual_seed(0)
-    algo = cls(maze_env, "maze", tiny_cfg(drift_every=0), 0)
+    params = None if instruction is None else translate("maze", instruction).to_dict()
+    algo = cls(maze_env, "maze", tiny_cfg(drift_every=0, reward_params=params), 0)
     collect(algo, maze_env)
     before = algo.high_replay.sample(512, np.random.default_rng(7))
     with torch.no_grad():
@@ -152,3 +158,21 @@ def test_drift_probe_separates_hier_from_lgr2_on_subgoals() -> None:
     stayed, reached = results["hier"]
     assert np.all(reached >= stayed) and reached.sum() > stayed.sum()
     np.testing.assert_array_equal(*results["lgr2"])
+
+
+def test_lgr2_scores_each_subgoal_from_its_own_segment_start(maze_env) -> None:
+    """With the maze route terms r_phi is r^H(s_t, g*, g_t): the reward of a sampled row is r_phi of
+    its subgoal and (relabeled) goal, read against the walls and gripper of that row's s_t."""
+    torch.manual_seed(0)
+    params = translate("maze", ROUTE).to_dict()
+    algo = LGR2(maze_env, "maze", tiny_cfg(drift_every=0, reward_params=params), 0)
+    collect(algo, maze_env)
+    buf = algo.high_replay
+    b = buf.sample(512, np.random.default_rng(3))
+    subgoal = buf.subgoal[b.episode, b.t // algo.k]  # LGR2 stores one row per segment
+    r_phi = RewardParams.from_dict(params).compile()
+    np.testing.assert_allclose(b.reward, r_phi(subgoal, b.goal, obs=b.obs), rtol=1e-6)
+    assert not np.all(np.isin(b.reward, [0.0, -1.0]))  # the dense terms are in
+    shifted = b.obs.copy()
+    shifted[:, :3] = b.goal  # the same subgoals seen from elsewhere score differently
+    assert not np.allclose(r_phi(subgoal, b.goal, obs=shifted), b.reward)

@@ -81,6 +81,8 @@ def test_tolerances_are_the_tasks() -> None:
         ({"room": "top_left"}, "room belongs to the maze task, not pick_place"),
         ({"bin_center": [1.2, 0.7]}, "bin_center belongs to the bin task"),
         ({"model": 3}, "model must be a string"),
+        ({"route_weight": 1.0}, "route_weight belongs to the maze task, not pick_place"),
+        ({"subgoal_reach": 0.2}, "subgoal_reach belongs to the maze task"),
     ],
 )
 def test_from_dict_rejects_with_reason(change: dict, reason: str) -> None:
@@ -165,6 +167,20 @@ def test_weights_and_waypoints_from_the_program() -> None:
     assert p.waypoints == [[1.2, 0.6, 0.5]] and p.goal == [1.4, 0.9, 0.6]
     with pytest.raises(ValidationError, match="distance_weight 20 must lie"):
         translate_program("pick_place", "set_Distance_Weight(20)\nset_Gripper_Pos(1.2, 0.6, 0.5)")
+
+
+def test_maze_route_and_reach_from_the_program() -> None:
+    program = "generate_maze()\nset_Goal_Cell(0, 10)\nroute_Through_Gates(2)\nset_Subgoal_Reach(0.15)"
+    p = translate_program("maze", program)
+    assert (p.route_weight, p.subgoal_reach) == (2.0, 0.15)
+    assert RewardParams.from_json(p.to_json()) == p
+    for program, reason in (
+        ("set_Goal_Cell(0, 10)\nroute_Through_Gates(11)", "route_weight 11 must lie"),
+        ("set_Goal_Cell(0, 10)\nset_Subgoal_Reach(0)", r"subgoal_reach 0 m must lie in \(0, 1\] m"),
+        ("set_Goal_Cell(0, 10)\nset_Subgoal_Reach(1.5)", "subgoal_reach 1.5 m must lie"),
+    ):
+        with pytest.raises(ValidationError, match=reason):
+            translate_program("maze", program)
 
 
 def test_validation_is_idempotent_and_frozen() -> None:

@@ -22,7 +22,7 @@ def test_prompt_pair_is_versioned_hashed_and_documents_the_api(task: str) -> Non
     p = load_prompts(task)
     files = [ROOT / "prompts" / task / f"{s}.txt" for s in ("motion_descriptor", "reward_coder")]
     want = hashlib.sha256(files[0].read_bytes() + b"\0" + files[1].read_bytes()).hexdigest()
-    assert p.sha256 == f"sha256:{want}" and p.version == "1"
+    assert p.sha256 == f"sha256:{want}" and p.version == ("2" if task == "maze" else "1")
     assert "{instruction}" in p.motion_descriptor and "{description}" in p.reward_coder
     assert not p.motion_descriptor.startswith("#")  # metadata lines are not sent
     for fn in APIS[task].values():

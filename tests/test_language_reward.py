@@ -127,3 +127,43 @@ def test_large_batches_are_vectorised() -> None:
     ag = _near(p.goal, 100_000, 0.1)
     r = f(ag, ag[::-1])
     assert r.shape == (100_000,) and np.isfinite(r).all()
+
+
+def _maze_obs(layout, grip: list[float]) -> np.ndarray:
+    return np.concatenate([grip, layout.grid.reshape(-1)])
+
+
+def test_maze_route_and_reach_terms_read_the_walls_of_each_sample() -> None:
+    """Two samples with the same points and different walls score differently: the route goes
+    round the wall that stands between them, and a subgoal behind it costs 1."""
+    from lgr2_ros.envs.maze_layout import MazeLayout
+    from lgr2_ros.language.maze_route import Mazes
+
+    f = translate("maze", "go to the bottom right room through the gates, subgoals within 20 cm").compile()
+    walled = MazeLayout(11, 11, wall_col=5, wall_row=8, gates=((7, 5), (9, 5), (8, 2), (8, 7)))
+    open_ = MazeLayout(11, 11, wall_col=8, wall_row=8, gates=((2, 8), (9, 8), (8, 2), (8, 9)))
+    grip, goal = walled.cell_center(2, 3), walled.cell_center(2, 7)  # 0.18 m apart across col 5
+    grip3, goal3 = [*grip, 0.42], [*goal, 0.42]
+    obs = np.stack([_maze_obs(walled, grip3), _maze_obs(open_, grip3)])
+    ag = np.array([goal3, goal3])
+    r = f(ag, np.array([goal3, goal3]), obs=obs)
+    route = Mazes.from_obs(obs[:1]).route_distance(np.array([goal3]), np.array([goal3]))
+    assert route[0] == 0.0
+    # At the goal: success; walled: the subgoal is behind the wall from the gripper (cost 1).
+    np.testing.assert_allclose(r, [-1.0, 0.0])
+    start = np.array([grip3, grip3])
+    r_start = f(start, np.array([goal3, goal3]), obs=obs)
+    detour = Mazes.from_obs(obs).route_distance(start, np.array([goal3, goal3]))
+    assert detour[0] > 0.3 and detour[1] == pytest.approx(np.linalg.norm(np.subtract(grip, goal)))
+    np.testing.assert_allclose(r_start, -1.0 - detour, rtol=1e-6)
+    far = np.array([[*open_.cell_center(9, 0), 0.42]])  # in sight but 0.35 m from the gripper
+    r_far = f(far, np.array([goal3]), obs=obs[1:])
+    d_far = Mazes.from_obs(obs[1:]).route_distance(far, np.array([goal3]))
+    np.testing.assert_allclose(r_far, -2.0 - d_far, rtol=1e-6)
+
+
+def test_maze_route_terms_need_the_observation() -> None:
+    f = translate("maze", "go to the bottom right room through the gates").compile()
+    assert f.needs_obs and not translate("maze", "go to the bottom right room").compile().needs_obs
+    with pytest.raises(ValueError, match="pass obs="):
+        f(np.zeros((2, 3)), np.zeros((2, 3)))

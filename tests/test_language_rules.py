@@ -150,3 +150,14 @@ def test_stage_two_reads_only_the_description() -> None:
     assert "set_Gripper_Pos(1.3, 0.8, 0.5)" in rules.code(prompts, edited)
     with pytest.raises(InstructionError, match="cannot read the line"):
         rules.code(prompts, "Teleport: everywhere")
+
+
+def test_maze_route_and_subgoal_reach_from_words() -> None:
+    p = translate("maze", "go to the bottom right room through the gates, subgoals within 20 cm")
+    assert p.goal == pytest.approx(_cell(0, 10)) and p.waypoints == []
+    assert (p.route_weight, p.subgoal_reach) == (1.0, 0.2)
+    assert "Route: through the gates" in p.description and "set_Subgoal_Reach(0.2)" in p.program
+    q = translate("maze", "go around the walls to cell (2, 8) with hops of at most 0.15 m")
+    assert q.goal == pytest.approx(_cell(2, 8)) and (q.route_weight, q.subgoal_reach) == (1.0, 0.15)
+    plain = translate("maze", "go to the bottom right room")
+    assert (plain.route_weight, plain.subgoal_reach) == (0.0, None)

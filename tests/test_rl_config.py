@@ -50,3 +50,17 @@ def test_algorithm_registry_is_open(monkeypatch) -> None:
     assert algorithm_class("flat_again").name == "sac"
     with pytest.raises(ValueError, match="unknown algorithm"):
         algorithm_class("dac_not_yet")
+
+
+def test_bf16_auto_follows_the_cpu_and_other_values_are_refused(monkeypatch) -> None:
+    import lgr2_ros.rl.config as config
+
+    cfg = make_config("cpu")
+    assert cfg.bf16 == "auto"
+    for hardware in (True, False):
+        monkeypatch.setattr(config, "bf16_hardware", lambda hardware=hardware: hardware)
+        assert cfg.use_bf16 is hardware
+        assert make_config("cpu", {"bf16": False}).use_bf16 is False
+        assert make_config("cpu", {"bf16": True}).use_bf16 is True
+    with pytest.raises(ValueError, match="bf16 must be true, false or auto"):
+        make_config("cpu", {"bf16": "yes"})

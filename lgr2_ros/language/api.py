@@ -10,6 +10,9 @@ final goal, the waypoints and the dense-term weights. Semantics, per task:
 - maze: ``set_Gripper_Pos(x, y, z)`` and ``set_Goal_Cell(row, col)`` each add a point the
   gripper must visit; the last point is the final goal, earlier ones are waypoints.
   ``generate_maze()`` says the layout is the environment's (it changes nothing).
+  ``route_Through_Gates(w)`` adds w * the distance left along the maze (through its gates,
+  read from the observed walls); ``set_Subgoal_Reach(r)`` makes every subgoal farther than r
+  from the gripper, or behind a wall from it, cost 1 (the last call of each wins).
 - pick_place: ``set_Gripper_Pos(x, y, z)`` positions of the held block; last = final goal.
   ``generate_Object_Pos()`` says the block starts where the environment puts it.
 - bin: exactly one bin call, ``place_Bin(x, y)`` (bin centre fixed by the instruction) or
@@ -93,6 +96,16 @@ APIS: dict[str, dict[str, Function]] = {
                 "the centre of a maze cell at table height, as a point to visit",
             ),
             Function("generate_maze", (), "the maze layout is the environment's (changes nothing)"),
+            Function(
+                "route_Through_Gates",
+                (Param("weight", "0..10; reward -= weight * distance left through the maze's gates"),),
+                "optional dense term that goes round the walls; default 0",
+            ),
+            Function(
+                "set_Subgoal_Reach",
+                (Param("reach", "metres, 0..1; a subgoal farther than this or behind a wall costs 1"),),
+                "optional limit on how far one subgoal may lead; default none",
+            ),
         ),
         "pick_place": (
             Function("set_Gripper_Pos", _XYZ, "a position of the held block; the last one is the goal"),
@@ -165,6 +178,10 @@ def interpret(task: str, calls: list[Call], grid: tuple[int, int] | None = None)
             out["distance_weight"] = c.args[0]
         elif c.name == "set_Waypoint_Weight":
             out["waypoint_weight"] = c.args[0]
+        elif c.name == "route_Through_Gates":
+            out["route_weight"] = c.args[0]
+        elif c.name == "set_Subgoal_Reach":
+            out["subgoal_reach"] = c.args[0]
         elif c.name == "set_Gripper_Pos":
             points.append(list(c.args))
             cells.append(None)

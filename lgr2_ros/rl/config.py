@@ -6,7 +6,9 @@ noise_eps 0.05, obs clip 200, norm eps 0.01 / clip 5, HER future k=4). On two CP
 a 512/1024 update takes ~100 ms, so ``cpu`` keeps the algorithm and shrinks the cost:
 3x256 ReLU nets, batch 256, one update per environment step (UTD 1), polyak 0.95 (the
 paper's 0.8 moves targets 4x faster, which only pays with 10 large batches per cycle),
-bf16 matmuls on AMX, a learned temperature starting at the paper's 0.05, and one torch
+bf16 matmuls where the CPU has bf16 units (``bf16: auto``: AMX or AVX512-BF16; emulated bf16
+made an update 2.4x slower than fp32 on an AVX-512 Xeon without them), a learned temperature
+starting at the paper's 0.05, and one torch
 thread: with two, every small op synchronises both cores, and when the other core is
 busy (another process, the simulator) one update was measured at ~950 ms instead of ~20.
 """
@@ -64,7 +66,7 @@ class Config:
     q_filter: bool = True
     # speed
     threads: int = 1  # see the module docstring: 2 intra-op threads collapse when the other core is busy
-    bf16: bool = True
+    bf16: bool | str = "auto"  # True, False, or "auto": on where the CPU has bf16 units (use_bf16)
     update_mode: str = "fused"  # "fused": one backward + one optimizer step; "sequential": textbook SAC order
     optimizer_impl: str = "fused"  # torch Adam implementation: "fused", "foreach" or "single"
     compile: bool = False
@@ -73,6 +75,18 @@ class Config:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    @property
+    def use_bf16(self) -> bool:
+        """Whether updates run under bf16 autocast on this machine."""
+        return bf16_hardware() if self.bf16 == "auto" else bool(self.bf16)
+
+
+def bf16_hardware() -> bool:
+    """The CPU multiplies bf16 natively (AMX tiles or AVX512-BF16); elsewhere torch emulates it slowly."""
+    import torch
+
+    return bool(torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported())
 
 
 PRESETS: dict[str, dict] = {
@@ -121,6 +135,8 @@ def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
     unknown = sorted(set(values) - known)
     if unknown:
         raise ValueError(f"unknown config keys {unknown}")
+    if values.get("bf16", "auto") not in (True, False, "auto"):
+        raise ValueError(f"bf16 must be true, false or auto, got {values['bf16']!r}")
     return Config(**values)
 
 

@@ -107,7 +107,7 @@ class SACAgent:
         return torch.cat([self.obs_norm.normalize(obs), self.goal_norm.normalize(goal)], dim=-1)
 
     def _autocast(self):
-        if self.cfg.bf16:
+        if self.cfg.use_bf16:
             return torch.autocast("cpu", dtype=torch.bfloat16)
         return contextlib.nullcontext()
 

@@ -15,6 +15,9 @@ Reading rules (documented for users in the README's language section):
 - several points: the last is the final goal, earlier ones are waypoints;
 - maze: "cell (R, C)", "row R column C" / "column C row R", room words ("bottom right room",
   "top-left", "north east corner") mean that room's outer corner cell; z is table height;
+  "through the gates" / "around the walls" / "along the maze" turn on the route term
+  (weight 1), "subgoals within R" (also "at most", "no further than", "up to") sets the
+  subgoal reach;
 - pick_place: without a height, "on the table" means z = 0.42, otherwise the point is refused;
 - bin: a point whose preceding words name the bin (bin, basket, container) places the bin,
   others are waypoints; no bin point: the bin is placed at random;
@@ -64,6 +67,14 @@ _ROOM_WORDS = {
 _DEVICE = re.compile(r"\bmicro-?wave\b|\b(?:gas\s+)?knob\b|\bburner\b|\bstove\b|\bgas\b")
 _ANGLE = re.compile(rf"(?<![\w.])(?P<v>{_N})\s*(?P<u>°|deg(?:rees?)?\b|rad(?:ians?)?\b)?")
 
+_ROUTE = re.compile(r"\bthrough\s+the\s+gates?\b|\baround\s+the\s+walls?\b|\balong\s+the\s+maze\b")
+_REACH = re.compile(
+    r"\b(?:subgoals?|sub-goals?|hops?)\s+(?:of\s+)?"
+    r"(?:within|at\s+most|no\s+(?:further|farther|more)\s+than|up\s+to)\s+"
+    rf"(?P<v>{_N})\s*(?P<u>{_U})?"
+)
+_ROUTE_LINE = "through the gates"
+_REACH_LINE = re.compile(rf"^(?P<v>{_N}) m$")
 _POS = re.compile(rf"^\(x, y(?:, z)?\) = \((?P<nums>{_N}(?:, {_N}){{1,2}})\) m$")
 _CELL = re.compile(rf"^cell \(row (?P<r>{_N}), column (?P<c>{_N})\)$")
 _STEP_MW = re.compile(rf"^microwave = (?P<j>{_N}) rad$")
@@ -172,6 +183,9 @@ def _object(text: str) -> str:
 
 
 def _describe_maze(text: str) -> list[str]:
+    reach = _REACH.search(text)
+    if reach is not None:  # its number is no coordinate
+        text = text[: reach.start()] + " " * (reach.end() - reach.start()) + text[reach.end() :]
     points = _points(text)
     if not points:
         raise InstructionError(
@@ -187,6 +201,10 @@ def _describe_maze(text: str) -> list[str]:
             lines.append(f"{key}: {_xyz(p, i + 1, TABLE_HEIGHT)}")
     if points[-1].room:
         lines.append(f"Room: {points[-1].room}")
+    if _ROUTE.search(text):
+        lines.append(f"Route: {_ROUTE_LINE}")
+    if reach is not None:
+        lines.append(f"Subgoal reach: {_f(float(reach['v']) * _scale(reach['u']))} m")
     return lines
 
 
@@ -308,6 +326,10 @@ class RulesBackend:
                 continue
             if key in ("Waypoint", "Final") and task != "kitchen":
                 body.append(_position_call(value, task))
+            elif key == "Route" and task == "maze" and value == _ROUTE_LINE:
+                body.append("route_Through_Gates(1.0)")
+            elif key == "Subgoal reach" and task == "maze" and _REACH_LINE.match(value):
+                body.append(f"set_Subgoal_Reach({_REACH_LINE.match(value)['v']})")
             elif key == "Bin" and task == "bin":
                 m = _POS.match(value)
                 if m is not None and len(m["nums"].split(", ")) == 2:
