@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from lgr2_ros.rl.config import make_config
+from lgr2_ros.rl.config import bf16_hardware, make_config
 from lgr2_ros.rl.networks import EnsembleCritic
 from lgr2_ros.rl.sac import SACAgent, update_flops
 from lgr2_ros.rl.sac_her import SACHER
@@ -29,7 +29,8 @@ from lgr2_ros.rl.tasks import horizon, make_env
 
 HIDDEN, LAYERS, BATCH = 256, 3, 256
 
-# Each step adds one optimisation to the previous row; the last row is the shipped cpu preset.
+# Each step adds one optimisation to the previous row; the shipped cpu preset is the last row where
+# the CPU has bf16 units and the one before it elsewhere (``bf16: auto``).
 ABLATION: list[tuple[str, dict]] = [
     (
         "textbook: sequential SAC update, per-tensor Adam, fp32",
@@ -43,7 +44,10 @@ ABLATION: list[tuple[str, dict]] = [
         "+ fused update (one backward, one optimizer step)",
         {"update_mode": "fused", "optimizer_impl": "fused", "bf16": False},
     ),
-    ("+ bf16 matmuls on AMX (autocast)", {"update_mode": "fused", "optimizer_impl": "fused", "bf16": True}),
+    (
+        "+ bf16 autocast (native on AMX or AVX512-BF16, emulated elsewhere)",
+        {"update_mode": "fused", "optimizer_impl": "fused", "bf16": True},
+    ),
 ]
 
 
@@ -202,9 +206,11 @@ def run(args: argparse.Namespace) -> int:
     obs_dim, goal_dim, act_dim = ours.obs_dim, ours.goal_dim, ours.act_dim
     flops = update_flops(obs_dim, goal_dim, act_dim, HIDDEN, LAYERS, BATCH)
     batches = [ours.replay.sample(BATCH, np.random.default_rng(i)) for i in range(16)]
-    variants = ABLATION if not args.no_ablation else ABLATION[-1:]
+    ship = len(ABLATION) - (1 if make_config("cpu").use_bf16 else 2)
+    variants = ABLATION if not args.no_ablation else [ABLATION[ship]]
     if args.compile:
-        variants = [*variants, ("+ torch.compile of the fused losses", {**ABLATION[-1][1], "compile": True})]
+        compiled = {**ABLATION[ship][1], "compile": True}
+        variants = [*variants, ("+ torch.compile of the fused losses", compiled)]
     agents = []
     for _, overrides in variants:
         agent = SACAgent(obs_dim, goal_dim, act_dim, _bench_cfg(threads=cfg.threads, **overrides))
@@ -228,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
                 "gflops_per_s": round(flops / t / 1e9, 1),
             }
         )
-    shipped = ablation[len(ABLATION) - 1] if not args.no_ablation else ablation[0]
+    shipped = ablation[ship] if not args.no_ablation else ablation[0]
 
     ours_sps = float(np.median(ours_rates))
     result = {
@@ -264,6 +270,7 @@ def run(args: argparse.Namespace) -> int:
         "critic_fusion": _critic_fusion(obs_dim + goal_dim + act_dim),
         "torch": torch.__version__,
         "cpu": platform.processor() or platform.machine(),
+        "cpu_bf16_units": bf16_hardware(),  # whether the cpu preset's bf16 "auto" is on here
         "note": "medians of alternating blocks in one process; the machine is shared, so absolute "
         "numbers are noisy but ours and SB3 see the same load",
     }
