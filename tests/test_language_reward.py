@@ -135,7 +135,8 @@ def _maze_obs(layout, grip: list[float]) -> np.ndarray:
 
 def test_maze_route_and_reach_terms_read_the_walls_of_each_sample() -> None:
     """Two samples with the same points and different walls score differently: the route goes
-    round the wall that stands between them, and a subgoal behind it costs 1."""
+    round the wall that stands between them, and a subgoal behind it (or too far) scores as the
+    gripper's own position minus 1, below staying put."""
     from lgr2_ros.envs.maze_layout import MazeLayout
     from lgr2_ros.language.maze_route import Mazes
 
@@ -149,17 +150,17 @@ def test_maze_route_and_reach_terms_read_the_walls_of_each_sample() -> None:
     r = f(ag, np.array([goal3, goal3]), obs=obs)
     route = Mazes.from_obs(obs[:1]).route_distance(np.array([goal3]), np.array([goal3]))
     assert route[0] == 0.0
-    # At the goal: success; walled: the subgoal is behind the wall from the gripper (cost 1).
-    np.testing.assert_allclose(r, [-1.0, 0.0])
     start = np.array([grip3, grip3])
-    r_start = f(start, np.array([goal3, goal3]), obs=obs)
+    r_start = f(start, np.array([goal3, goal3]), obs=obs)  # staying put
     detour = Mazes.from_obs(obs).route_distance(start, np.array([goal3, goal3]))
     assert detour[0] > 0.3 and detour[1] == pytest.approx(np.linalg.norm(np.subtract(grip, goal)))
     np.testing.assert_allclose(r_start, -1.0 - detour, rtol=1e-6)
+    # Open: the goal is in sight and within reach: success. Walled: behind the wall, so it scores
+    # as staying put minus 1.
+    np.testing.assert_allclose(r, [r_start[0] - 1.0, 0.0], rtol=1e-6)
     far = np.array([[*open_.cell_center(9, 0), 0.42]])  # in sight but 0.35 m from the gripper
     r_far = f(far, np.array([goal3]), obs=obs[1:])
-    d_far = Mazes.from_obs(obs[1:]).route_distance(far, np.array([goal3]))
-    np.testing.assert_allclose(r_far, -2.0 - d_far, rtol=1e-6)
+    np.testing.assert_allclose(r_far, r_start[1] - 1.0, rtol=1e-6)
 
 
 def test_maze_route_terms_need_the_observation() -> None:

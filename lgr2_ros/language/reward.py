@@ -1,7 +1,9 @@
 """r_phi: the language reward as a vectorised numpy function over batches of achieved goals.
 
-    r_phi(ag, g, s) = -1{d(ag, g) > eps} - w_d * d(ag, g) - w_p * togo(ag, path(g))
-                      - w_r * route(ag, g | s) - 1{ag out of reach of s}
+    r_phi(ag, g, s) = -1{d(ag, g) > eps} - w_d * d(ag, g) - w_p * togo(ag, path(g)) - w_r * route(ag, g | s)
+
+and, with a subgoal reach set, an ``ag`` out of reach of ``s`` scores as the gripper of ``s``
+itself, minus 1.
 
 - ``d`` is the task's goal distance: the Euclidean norm for the xyz tasks; for the kitchen
   the largest of the per-sub-task norms (microwave, knob), so d <= eps means every
@@ -13,10 +15,13 @@
 - maze only, both read the walls from the observation ``s`` the transition starts from
   (``maze_route``): ``route`` is the length of the shortest route from ``ag`` to ``g``
   through the maze's gates; "out of reach" (with ``subgoal_reach`` R set) means farther
-  than R from the gripper in ``s`` or behind a wall from it. For the higher level ``ag`` is
-  its subgoal g_t and ``s`` is s_t, so this is the paper's r^H(s_t, g*, g_t): it asks for
-  subgoals the lower level can walk to in a straight line and that shorten the route, and
-  it still never looks at what a lower policy did.
+  than R from the gripper in ``s`` or behind a wall from it. Scoring such a point as the
+  gripper's own position minus 1 ranks it below staying put, which ranks below any
+  reachable point closer to the goal, whatever the weights: passing a far g* through as the
+  subgoal never pays. For the higher level ``ag`` is its subgoal g_t and ``s`` is s_t, so
+  this is the paper's r^H(s_t, g*, g_t): it asks for subgoals the lower level can walk to in
+  a straight line that shorten the route, and it still never looks at what a lower policy
+  did.
 - ``w_d``, ``w_p`` and ``w_r`` default to 0 and R to None, so the default r_phi is exactly
   the task's sparse reward.
 
@@ -103,38 +108,34 @@ class RewardFunction:
         after = np.cumsum(seg_len[..., ::-1], axis=-1)[..., ::-1] - seg_len
         return np.min(off + (1.0 - t) * seg_len + after, axis=-1)
 
-    def maze_terms(self, achieved: np.ndarray, goal: np.ndarray | None, obs: np.ndarray | None) -> np.ndarray:
-        """w_r * route + the out-of-reach cost, shape achieved.shape[:-1] (see the module docstring)."""
-        if obs is None:
-            raise ValueError(
-                "this r_phi reads the maze's walls from the observation "
-                "(route_weight or subgoal_reach): pass obs="
-            )
-        a = self._achieved(achieved)
-        shape = a.shape[:-1]
-        flat = a.reshape(-1, self.goal_dim)
-        o = np.asarray(obs, dtype=np.float64)
-        o = np.broadcast_to(o, (*shape, o.shape[-1])).reshape(flat.shape[0], -1)
-        mazes = Mazes.from_obs(o)
-        cost = np.zeros(flat.shape[0])
-        if self.route_weight:
-            g = np.broadcast_to(self._goal_for(a, goal), a.shape).reshape(flat.shape)
-            cost += self.route_weight * mazes.route_distance(flat, g)
-        if self.subgoal_reach is not None:
-            grip = o[:, :3]
-            far = np.linalg.norm(flat - grip, axis=-1) > self.subgoal_reach
-            cost += far | ~mazes.line_of_sight(grip, flat)
-        return cost.reshape(shape)
-
     def __call__(
         self, achieved: np.ndarray, goal: np.ndarray | None = None, obs: np.ndarray | None = None
     ) -> np.ndarray:
-        d = self.distance(achieved, goal)
-        r = -(d > self.tolerance).astype(np.float64)
+        a = self._achieved(achieved)
+        penalty = 0.0
+        if self.needs_obs:
+            if obs is None:
+                raise ValueError(
+                    "this r_phi reads the maze's walls from the observation "
+                    "(route_weight or subgoal_reach): pass obs="
+                )
+            o = np.asarray(obs, dtype=np.float64)
+            o = np.broadcast_to(o, (*a.shape[:-1], o.shape[-1])).reshape(-1, o.shape[-1])
+            mazes = Mazes.from_obs(o)
+            if self.subgoal_reach is not None:
+                flat, grip = a.reshape(-1, self.goal_dim), o[:, :3]
+                far = np.linalg.norm(flat - grip, axis=-1) > self.subgoal_reach
+                out = (far | ~mazes.line_of_sight(grip, flat)).reshape(a.shape[:-1])
+                a = np.where(out[..., None], grip.reshape(a.shape), a)
+                penalty = out.astype(np.float64)
+        d = self.distance(a, goal)
+        r = -(d > self.tolerance).astype(np.float64) - penalty
         if self.distance_weight:
             r = r - self.distance_weight * d
         if self.waypoint_weight:
-            r = r - self.waypoint_weight * self.togo(achieved, goal)
-        if self.needs_obs:
-            r = r - self.maze_terms(achieved, goal, obs)
+            r = r - self.waypoint_weight * self.togo(a, goal)
+        if self.route_weight:
+            g = np.broadcast_to(self._goal_for(a, goal), a.shape).reshape(-1, self.goal_dim)
+            route = mazes.route_distance(a.reshape(-1, self.goal_dim), g)
+            r = r - self.route_weight * route.reshape(a.shape[:-1])
         return r.astype(np.float32)
