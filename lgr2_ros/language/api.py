@@ -12,7 +12,8 @@ final goal, the waypoints and the dense-term weights. Semantics, per task:
   ``generate_maze()`` says the layout is the environment's (it changes nothing).
   ``route_Through_Gates(w)`` adds w * the distance left along the maze (through its gates,
   read from the observed walls); ``set_Subgoal_Reach(r)`` makes every subgoal farther than r
-  from the gripper, or behind a wall from it, cost 1 (the last call of each wins).
+  from the gripper, or behind a wall from it, score as the gripper's own position minus 1 (the
+  last call of each wins).
 - pick_place: ``set_Gripper_Pos(x, y, z)`` positions of the held block; last = final goal.
   ``generate_Object_Pos()`` says the block starts where the environment puts it.
 - bin: exactly one bin call, ``place_Bin(x, y)`` (bin centre fixed by the instruction) or
@@ -103,7 +104,7 @@ APIS: dict[str, dict[str, Function]] = {
             ),
             Function(
                 "set_Subgoal_Reach",
-                (Param("reach", "metres, 0..1; a subgoal farther than this or behind a wall costs 1"),),
+                (Param("reach", "metres, 0..1; farther or behind a wall: scored as staying, minus 1"),),
                 "optional limit on how far one subgoal may lead; default none",
             ),
         ),
