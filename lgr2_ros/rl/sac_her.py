@@ -1,6 +1,6 @@
 """Flat (single-level) goal-conditioned SAC + HER, optionally with demonstrations + BC.
 
-The reward used for learning is a plug-in ``reward_fn(achieved, goal)``: the task's
+The reward used for learning is a plug-in ``reward_fn(achieved, goal, obs=)``: the task's
 sparse reward by default, r_phi for the L2R baseline. Exploration follows appendix A.1:
 a uniformly random action with probability ``random_eps``, otherwise the SAC sample plus
 Gaussian noise of std ``noise_eps``.
