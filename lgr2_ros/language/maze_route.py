@@ -27,6 +27,10 @@ GRID_START = 3  # the wall grid follows the gripper xyz in the maze observation
 _LOS_SAMPLES = 48  # points tested on a segment: 2 cm apart over the grid's 0.74 m diagonal
 
 
+def _cell_size(h: int, w: int) -> tuple[float, float]:
+    return (MAZE_X_RANGE[1] - MAZE_X_RANGE[0]) / w, (MAZE_Y_RANGE[1] - MAZE_Y_RANGE[0]) / h
+
+
 @dataclass(frozen=True)
 class Mazes:
     """N layouts as arrays: ``grid`` (N, H, W) walls, wall centre lines, gate centres (N, 4, 2)."""
@@ -38,8 +42,7 @@ class Mazes:
 
     @property
     def cell_size(self) -> tuple[float, float]:
-        h, w = self.grid.shape[1:]
-        return (MAZE_X_RANGE[1] - MAZE_X_RANGE[0]) / w, (MAZE_Y_RANGE[1] - MAZE_Y_RANGE[0]) / h
+        return _cell_size(*self.grid.shape[1:])
 
     @classmethod
     def from_obs(cls, obs: np.ndarray) -> Mazes:
@@ -69,7 +72,7 @@ class Mazes:
         upper = np.argmax(col_free & ~below & (rows[None] != wall_row[:, None]), axis=1)
         lgate = np.argmax(row_free & left, axis=1)
         rgate = np.argmax(row_free & ~left & (cols[None] != wall_col[:, None]), axis=1)
-        sx, sy = (MAZE_X_RANGE[1] - MAZE_X_RANGE[0]) / w, (MAZE_Y_RANGE[1] - MAZE_Y_RANGE[0]) / h
+        sx, sy = _cell_size(h, w)
 
         def centre(row: np.ndarray, col: np.ndarray) -> np.ndarray:
             return np.stack([MAZE_X_RANGE[0] + (col + 0.5) * sx, MAZE_Y_RANGE[0] + (row + 0.5) * sy], axis=-1)

@@ -167,6 +167,12 @@ class RewardParams:
                 _check_reach(goal, "goal")
         return dataclasses.replace(self, **updates)
 
+    @property
+    def sparse(self) -> bool:
+        """r_phi is the task's 0/-1 reward: no dense term and no subgoal reach is set."""
+        dense = self.distance_weight or self.waypoint_weight or self.route_weight
+        return not dense and self.subgoal_reach is None
+
     def g_star(self, env_goal: np.ndarray | None = None) -> np.ndarray:
         """The final goal for a goal-conditioned policy (the env's own goal for a random bin)."""
         if self.goal_source == "env":

@@ -41,9 +41,11 @@ def language_reward(env: gym.Env, reward_params: str | dict | None) -> tuple[Rew
 def reward_floor(reward_params: dict | None) -> float | None:
     """The most negative one-step r_phi: -1 for the sparse reward, None (unbounded) with dense terms,
     so that TD targets are clipped to the sparse return range only when that is the range."""
-    p = reward_params or {}
-    dense = ("distance_weight", "waypoint_weight", "route_weight", "subgoal_reach")
-    return None if any(p.get(k) for k in dense) else -1.0
+    if reward_params is None:
+        return -1.0
+    from lgr2_ros.language import RewardParams
+
+    return -1.0 if RewardParams.from_dict(reward_params).sparse else None
 
 
 class L2R(SACHER):

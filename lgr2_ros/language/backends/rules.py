@@ -328,8 +328,8 @@ class RulesBackend:
                 body.append(_position_call(value, task))
             elif key == "Route" and task == "maze" and value == _ROUTE_LINE:
                 body.append("route_Through_Gates(1.0)")
-            elif key == "Subgoal reach" and task == "maze" and _REACH_LINE.match(value):
-                body.append(f"set_Subgoal_Reach({_REACH_LINE.match(value)['v']})")
+            elif key == "Subgoal reach" and task == "maze" and (reach := _REACH_LINE.match(value)):
+                body.append(f"set_Subgoal_Reach({reach['v']})")
             elif key == "Bin" and task == "bin":
                 m = _POS.match(value)
                 if m is not None and len(m["nums"].split(", ")) == 2:
