@@ -21,6 +21,8 @@ from lgr2_ros.envs.camera import CameraRenderMixin, RealSenseCamera
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 FINGER_OPEN = 0.045
+# what a recorded start state holds: positions, velocities, actuator targets, time
+SIM_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 def goal_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -51,6 +53,9 @@ class FetchFrameEnv(CameraRenderMixin, gym.Env):
     distance_threshold: ClassVar[float] = 0.05
     action_scale: ClassVar[float] = ws.ACTION_SCALE
     n_substeps: ClassVar[int] = ws.N_SUBSTEPS
+    # reset(options={"state": ...}) restores a recorded simulator state (demonstration starts);
+    # false where the state alone does not describe the scene (the maze's walls live in the model)
+    accepts_start_state: ClassVar[bool] = True
 
     def __init__(self, render_mode: str | None = None, width: int = 640, height: int = 480) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -107,11 +112,31 @@ class FetchFrameEnv(CameraRenderMixin, gym.Env):
     def _reset_sim(self, options: dict[str, Any]) -> dict[str, np.ndarray]:
         mujoco.mj_resetData(self.model, self.data)
         self._randomise(options)
+        if "state" in options:
+            mujoco.mj_setState(self.model, self.data, self._validated_state(options["state"]), SIM_STATE)
         if "goal" in options:
             self.goal = self._validated_goal(options["goal"])
         self.model.site_pos[self._goal_site] = self.goal
         mujoco.mj_forward(self.model, self.data)
         return self._get_obs()
+
+    def sim_state(self) -> np.ndarray:
+        """The simulator's state now, as ``reset(options={"state": ...})`` takes it."""
+        state = np.empty(mujoco.mj_stateSize(self.model, SIM_STATE))
+        mujoco.mj_getState(self.model, self.data, state, SIM_STATE)
+        return state
+
+    def _validated_state(self, state: Any) -> np.ndarray:
+        if not self.accepts_start_state:
+            raise ValueError(f"{self.task_name} cannot start from a recorded simulator state")
+        s = np.asarray(state, dtype=np.float64).reshape(-1)
+        size = mujoco.mj_stateSize(self.model, SIM_STATE)
+        if s.shape != (size,) or not np.all(np.isfinite(s)):
+            raise ValueError(
+                f"state must be {size} finite numbers from {self.task_name}'s sim_state(), "
+                f"got shape {np.shape(state)}"
+            )
+        return s
 
     def _validated_goal(self, goal: Any) -> np.ndarray:
         g = np.asarray(goal, dtype=np.float64).reshape(-1)

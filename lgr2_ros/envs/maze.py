@@ -34,6 +34,7 @@ class MazeEnv(FetchFrameEnv):
     goal_layout: ClassVar[str] = "gripper position xyz (m, world; z is the table's working height)"
     xml_file: ClassVar[str] = "maze.xml"
     distance_threshold: ClassVar[float] = 0.05
+    accepts_start_state: ClassVar[bool] = False
 
     def __init__(
         self,

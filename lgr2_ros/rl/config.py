@@ -64,6 +64,8 @@ class Config:
     demo_batch: int = 64
     bc_weight: float = 1.0
     q_filter: bool = True
+    # fraction of training episodes that start from a state of the demonstration (demo_starts.py)
+    demo_start_prob: float = 0.0
     # speed
     threads: int = 1  # see the module docstring: 2 intra-op threads collapse when the other core is busy
     bf16: bool | str = "auto"  # True, False, or "auto": on where the CPU has bf16 units (use_bf16)
@@ -135,6 +137,8 @@ def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
     unknown = sorted(set(values) - known)
     if unknown:
         raise ValueError(f"unknown config keys {unknown}")
+    if not 0.0 <= float(values.get("demo_start_prob", 0.0)) <= 1.0:
+        raise ValueError(f"demo_start_prob must be in [0, 1], got {values['demo_start_prob']!r}")
     if values.get("bf16", "auto") not in (True, False, "auto"):
         raise ValueError(f"bf16 must be true, false or auto, got {values['bf16']!r}")
     return Config(**values)

@@ -19,9 +19,10 @@ DEMO_SEED_OFFSET = 1_000_003
 
 
 def collect_demonstrations(
-    env: gym.Env, episodes: int, seed: int, successful_only: bool = True
+    env: gym.Env, episodes: int, seed: int, successful_only: bool = True, record_states: bool = False
 ) -> list[Episode]:
-    """Run the task's scripted expert; keep successful episodes (up to 10x tries)."""
+    """Run the task's scripted expert; keep successful episodes (up to 10x tries). The same
+    ``seed`` gives the same demonstrations, so a caller can ask again for their states."""
     from lgr2_ros.envs.experts import make_expert
 
     expert = make_expert(env)
@@ -30,7 +31,7 @@ def collect_demonstrations(
         if len(demos) == episodes:
             break
         expert.reset()
-        ep = rollout(env, expert.act, seed + DEMO_SEED_OFFSET + attempt)
+        ep = rollout(env, expert.act, seed + DEMO_SEED_OFFSET + attempt, record_states)
         if ep.success or not successful_only:
             demos.append(ep)
     if len(demos) < episodes:

@@ -17,18 +17,24 @@ class Episode:
     action: np.ndarray  # (L, act_dim)
     reward: float  # the environment's return
     success: float  # info["is_success"] at the last step
+    states: np.ndarray | None = None  # (L, state_dim) simulator state before each action, if recorded
 
     @property
     def steps(self) -> int:
         return self.action.shape[0]
 
 
-def rollout(env: gym.Env, act: Callable[[dict[str, np.ndarray]], np.ndarray], seed: int) -> Episode:
-    """Run ``act`` from ``env.reset(seed=seed)`` until the episode ends."""
+def rollout(
+    env: gym.Env, act: Callable[[dict[str, np.ndarray]], np.ndarray], seed: int, record_states: bool = False
+) -> Episode:
+    """Run ``act`` from ``env.reset(seed=seed)`` until the episode ends; with ``record_states`` also
+    keep the simulator state before each action (``env.unwrapped.sim_state()``)."""
     obs, _ = env.reset(seed=seed)
-    o, ag, g, a = [obs["observation"]], [obs["achieved_goal"]], [], []
+    o, ag, g, a, states = [obs["observation"]], [obs["achieved_goal"]], [], [], []
     total, info = 0.0, {}
     while True:
+        if record_states:
+            states.append(env.unwrapped.sim_state())
         action = np.asarray(act(obs), np.float32)
         g.append(obs["desired_goal"])
         obs, reward, terminated, truncated, info = env.step(action)
@@ -45,4 +51,5 @@ def rollout(env: gym.Env, act: Callable[[dict[str, np.ndarray]], np.ndarray], se
         np.asarray(a, np.float32),
         total,
         float(info.get("is_success", 0.0)),
+        np.asarray(states) if record_states else None,
     )

@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from lgr2_ros.rl.algorithm import Algorithm, algorithm_class
 from lgr2_ros.rl.config import Config, save_config
+from lgr2_ros.rl.demo_starts import DemoStarts, demo_starts
 from lgr2_ros.rl.evaluation import evaluate
 from lgr2_ros.rl.seeds import EVAL_SEED
 from lgr2_ros.rl.tasks import make_env
@@ -111,6 +112,10 @@ class Trainer:
         self.env = env_factory() if env_factory is not None else make_env(task)
         self.eval_env = self.env if env_factory is not None else make_env(task)
         self.algo: Algorithm = algorithm_class(algo)(self.env, task, cfg, seed)
+        # training episodes only; evaluation and the algorithm's own demonstrations start as usual
+        self.train_env: gym.Env = self.env
+        if cfg.demo_start_prob > 0:
+            self.train_env = demo_starts(self.env, max(1, cfg.demo_episodes), seed, cfg.demo_start_prob)
         self.counters = {
             "steps": 0,
             "episodes": 0,
@@ -175,7 +180,9 @@ class Trainer:
         steps = 0
         for _ in range(cfg.episodes_per_cycle):
             warm = c["steps"] < cfg.warmup_steps
-            stats = self.algo.collect_episode(self.env, episode_seed(self.seed, c["episodes"]), warm)
+            stats = self.algo.collect_episode(self.train_env, episode_seed(self.seed, c["episodes"]), warm)
+            if isinstance(self.train_env, DemoStarts):
+                stats = {**stats, "demo_start": float(self.train_env.start_tick >= 0)}
             c["steps"] += int(stats["steps"])
             c["episodes"] += 1
             steps += int(stats["steps"])
