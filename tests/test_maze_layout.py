@@ -7,8 +7,9 @@ import itertools
 import numpy as np
 import pytest
 
+from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.maze import MazeEnv
-from lgr2_ros.envs.maze_layout import ROOMS, MazeLayout
+from lgr2_ros.envs.maze_layout import ROOMS, MazeLayout, cell_center, cell_of, subgoal_box
 
 
 def test_generator_invariants_over_1000_seeds() -> None:
@@ -85,3 +86,31 @@ def test_shortest_path_avoids_walls() -> None:
     assert path[0] == (0, 0) and path[-1] == (10, 10)
     assert all(not layout.is_wall(*c) for c in path)
     assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in itertools.pairwise(path))
+
+
+@pytest.mark.parametrize(("width", "height"), [(11, 11), (7, 9)])
+def test_cell_geometry_round_trips_and_tiles_the_maze(width: int, height: int) -> None:
+    rows, cols = np.indices((height, width))
+    centres = cell_center(rows, cols, width, height)
+    back_rows, back_cols = cell_of(centres[..., 0], centres[..., 1], width, height)
+    np.testing.assert_array_equal(back_rows, rows)
+    np.testing.assert_array_equal(back_cols, cols)
+    # the outer edges of the grid are the maze's area; points beyond it clip to the border cells
+    sx = (ws.MAZE_X_RANGE[1] - ws.MAZE_X_RANGE[0]) / width
+    np.testing.assert_allclose(centres[0, 0, 0] - sx / 2, ws.MAZE_X_RANGE[0])
+    np.testing.assert_allclose(centres[0, -1, 0] + sx / 2, ws.MAZE_X_RANGE[1])
+    assert cell_of(ws.MAZE_X_RANGE[1] + 1.0, ws.MAZE_Y_RANGE[0] - 1.0, width, height) == (0, width - 1)
+    low, high = subgoal_box(width, height)
+    np.testing.assert_allclose(low[:2], centres[0, 0])
+    np.testing.assert_allclose(high[:2], centres[-1, -1])
+    assert low[2] == high[2] == ws.WORK_Z
+
+
+def test_layout_and_env_use_the_same_cells() -> None:
+    env = MazeEnv()
+    env.reset(seed=4)
+    layout = env.layout
+    for r, c in [(0, 0), (3, 7), (10, 10)]:
+        x, y = layout.cell_center(r, c)
+        assert layout.cell_of(x, y) == (r, c)
+    np.testing.assert_allclose(env.subgoal_low, subgoal_box(layout.width, layout.height)[0])

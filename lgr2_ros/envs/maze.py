@@ -22,7 +22,7 @@ import numpy as np
 
 from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.fetch_frame import ASSETS, FetchFrameEnv
-from lgr2_ros.envs.maze_layout import MazeLayout
+from lgr2_ros.envs.maze_layout import MazeLayout, cell_center, cell_size, subgoal_box
 
 WALL_HEIGHT = 0.035  # below the palm (z >= 0.442 at table height), above the fingertips
 _HIDDEN_GROUP = 5  # not among the geom groups (0-2) a default scene renders
@@ -48,39 +48,27 @@ class MazeEnv(FetchFrameEnv):
         self.grid_height = grid_height
         self.layout: MazeLayout | None = None
         super().__init__(render_mode, width, height)
-        sx, sy = self._cell_size
         # The gripper's fingers (about 2.4 cm across) stay on the grid.
         margin = np.array([0.012, 0.014])
         lo = np.array([ws.MAZE_X_RANGE[0], ws.MAZE_Y_RANGE[0]]) + margin
         hi = np.array([ws.MAZE_X_RANGE[1], ws.MAZE_Y_RANGE[1]]) - margin
         self.target_low = np.array([lo[0], lo[1], ws.WORK_Z])
         self.target_high = np.array([hi[0], hi[1], ws.WORK_Z])
-        self.subgoal_low = np.array([ws.MAZE_X_RANGE[0] + 0.5 * sx, ws.MAZE_Y_RANGE[0] + 0.5 * sy, ws.WORK_Z])
-        self.subgoal_high = np.array(
-            [ws.MAZE_X_RANGE[1] - 0.5 * sx, ws.MAZE_Y_RANGE[1] - 0.5 * sy, ws.WORK_Z]
-        )
-
-    @property
-    def _cell_size(self) -> tuple[float, float]:
-        return (
-            (ws.MAZE_X_RANGE[1] - ws.MAZE_X_RANGE[0]) / self.grid_width,
-            (ws.MAZE_Y_RANGE[1] - ws.MAZE_Y_RANGE[0]) / self.grid_height,
-        )
+        self.subgoal_low, self.subgoal_high = subgoal_box(grid_width, grid_height)
 
     def _build_model(self) -> mujoco.MjModel:
         spec = mujoco.MjSpec.from_file(str(ASSETS / self.xml_file))
-        sx, sy = self._cell_size
+        sx, sy = cell_size(self.grid_width, self.grid_height)
+        centres = cell_center(
+            *np.indices((self.grid_height, self.grid_width)), self.grid_width, self.grid_height
+        )
         for r in range(self.grid_height):
             for c in range(self.grid_width):
                 geom = spec.worldbody.add_geom()
                 geom.name = f"wall_{r}_{c}"
                 geom.type = mujoco.mjtGeom.mjGEOM_BOX
                 geom.size = [0.5 * sx, 0.5 * sy, 0.5 * WALL_HEIGHT]
-                geom.pos = [
-                    ws.MAZE_X_RANGE[0] + (c + 0.5) * sx,
-                    ws.MAZE_Y_RANGE[0] + (r + 0.5) * sy,
-                    ws.TABLE_TOP_Z + 0.5 * WALL_HEIGHT,
-                ]
+                geom.pos = [*centres[r, c], ws.TABLE_TOP_Z + 0.5 * WALL_HEIGHT]
                 geom.material = "wall"
                 geom.priority = 1  # this geom's condim decides the contact's
                 geom.condim = 1  # normal force only: the gripper slides along walls

@@ -14,10 +14,39 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lgr2_ros.envs.workspace import MAZE_CELLS, MAZE_X_RANGE, MAZE_Y_RANGE
+from lgr2_ros.envs.workspace import MAZE_CELLS, MAZE_X_RANGE, MAZE_Y_RANGE, WORK_Z
 
 ROOMS = ("bottom_left", "bottom_right", "top_left", "top_right")
 Cell = tuple[int, int]
+
+
+def cell_size(width: int, height: int) -> tuple[float, float]:
+    """(x, y) size in metres of one cell of a width x height grid over the maze's area."""
+    return (MAZE_X_RANGE[1] - MAZE_X_RANGE[0]) / width, (MAZE_Y_RANGE[1] - MAZE_Y_RANGE[0]) / height
+
+
+def cell_center(row: np.ndarray | int, col: np.ndarray | int, width: int, height: int) -> np.ndarray:
+    """World xy (..., 2) of cell centres; rows and columns broadcast."""
+    sx, sy = cell_size(width, height)
+    row, col = np.broadcast_arrays(np.asarray(row, np.float64), np.asarray(col, np.float64))
+    return np.stack([MAZE_X_RANGE[0] + (col + 0.5) * sx, MAZE_Y_RANGE[0] + (row + 0.5) * sy], axis=-1)
+
+
+def subgoal_box(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """xyz corners of the box spanned by the cell centres at the working height: where the higher
+    level's maze subgoals live (a subgoal off the centres would ask the fingers into the border)."""
+    (x0, y0), (x1, y1) = cell_center([0, height - 1], [0, width - 1], width, height)
+    return np.array([x0, y0, WORK_Z]), np.array([x1, y1, WORK_Z])
+
+
+def cell_of(
+    x: np.ndarray | float, y: np.ndarray | float, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(row, col) integer arrays of the cells containing world points (x, y), clipped to the grid."""
+    sx, sy = cell_size(width, height)
+    col = np.clip(np.floor((np.asarray(x) - MAZE_X_RANGE[0]) / sx).astype(np.int64), 0, width - 1)
+    row = np.clip(np.floor((np.asarray(y) - MAZE_Y_RANGE[0]) / sy).astype(np.int64), 0, height - 1)
+    return row, col
 
 
 def _bfs_parents(grid: np.ndarray, start: Cell, goal: Cell | None = None) -> dict[Cell, Cell | None]:
@@ -106,21 +135,15 @@ class MazeLayout:
 
     @property
     def cell_size(self) -> tuple[float, float]:
-        return (
-            (MAZE_X_RANGE[1] - MAZE_X_RANGE[0]) / self.width,
-            (MAZE_Y_RANGE[1] - MAZE_Y_RANGE[0]) / self.height,
-        )
+        return cell_size(self.width, self.height)
 
     def cell_center(self, row: int, col: int) -> np.ndarray:
-        sx, sy = self.cell_size
-        return np.array([MAZE_X_RANGE[0] + (col + 0.5) * sx, MAZE_Y_RANGE[0] + (row + 0.5) * sy])
+        return cell_center(row, col, self.width, self.height)
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
         """The (row, col) that contains world point (x, y), clipped to the grid."""
-        sx, sy = self.cell_size
-        col = int(np.clip(np.floor((x - MAZE_X_RANGE[0]) / sx), 0, self.width - 1))
-        row = int(np.clip(np.floor((y - MAZE_Y_RANGE[0]) / sy), 0, self.height - 1))
-        return row, col
+        row, col = cell_of(x, y, self.width, self.height)
+        return int(row), int(col)
 
     def is_wall(self, row: int, col: int) -> bool:
         return bool(self.grid[row, col])

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.maze_layout import MazeLayout
+from lgr2_ros.envs.maze_layout import MazeLayout, subgoal_box
 
 FETCH_TASKS = ("maze", "pick_place", "bin", "reach")
 
@@ -183,10 +183,7 @@ def snapshot_is_finite(s: Snapshot) -> bool:
 def subgoal_bounds(task: str, layout: MazeLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Box the higher level's subgoals live in (the env's subgoal_low/high)."""
     if task == "maze":
-        sx = (ws.MAZE_X_RANGE[1] - ws.MAZE_X_RANGE[0]) / (layout.width if layout else ws.MAZE_CELLS)
-        sy = (ws.MAZE_Y_RANGE[1] - ws.MAZE_Y_RANGE[0]) / (layout.height if layout else ws.MAZE_CELLS)
         return (
-            np.array([ws.MAZE_X_RANGE[0] + sx / 2, ws.MAZE_Y_RANGE[0] + sy / 2, ws.WORK_Z]),
-            np.array([ws.MAZE_X_RANGE[1] - sx / 2, ws.MAZE_Y_RANGE[1] - sy / 2, ws.WORK_Z]),
+            subgoal_box(layout.width, layout.height) if layout else subgoal_box(ws.MAZE_CELLS, ws.MAZE_CELLS)
         )
     return ws.SUBGOAL_OFFSET - ws.SUBGOAL_SCALE, ws.SUBGOAL_OFFSET + ws.SUBGOAL_SCALE

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from lgr2_ros.envs import workspace as ws
+from lgr2_ros.envs.maze_layout import cell_center
 from lgr2_ros.language.errors import ValidationError
 from lgr2_ros.language.tasks import BIN_REST_Z, KITCHEN_REST, TABLE_HEIGHT, spec
 
@@ -155,10 +156,8 @@ def describe_api(task: str) -> str:
 
 
 def _cell_center(row: int, col: int, width: int, height: int) -> list[float]:
-    sx = (ws.MAZE_X_RANGE[1] - ws.MAZE_X_RANGE[0]) / width
-    sy = (ws.MAZE_Y_RANGE[1] - ws.MAZE_Y_RANGE[0]) / height
-    center = (ws.MAZE_X_RANGE[0] + (col + 0.5) * sx, ws.MAZE_Y_RANGE[0] + (row + 0.5) * sy, TABLE_HEIGHT)
-    return [round(v, 9) for v in center]
+    x, y = cell_center(row, col, width, height)
+    return [round(float(v), 9) for v in (x, y, TABLE_HEIGHT)]
 
 
 def interpret(task: str, calls: list[Call], grid: tuple[int, int] | None = None) -> dict[str, Any]:

@@ -21,14 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lgr2_ros.envs.workspace import MAZE_X_RANGE, MAZE_Y_RANGE
+from lgr2_ros.envs.maze_layout import cell_center, cell_of, cell_size
 
 GRID_START = 3  # the wall grid follows the gripper xyz in the maze observation
 _LOS_SAMPLES = 48  # points tested on a segment: 2 cm apart over the grid's 0.74 m diagonal
-
-
-def _cell_size(h: int, w: int) -> tuple[float, float]:
-    return (MAZE_X_RANGE[1] - MAZE_X_RANGE[0]) / w, (MAZE_Y_RANGE[1] - MAZE_Y_RANGE[0]) / h
 
 
 @dataclass(frozen=True)
@@ -42,7 +38,8 @@ class Mazes:
 
     @property
     def cell_size(self) -> tuple[float, float]:
-        return _cell_size(*self.grid.shape[1:])
+        h, w = self.grid.shape[1:]
+        return cell_size(w, h)
 
     @classmethod
     def from_obs(cls, obs: np.ndarray) -> Mazes:
@@ -72,19 +69,10 @@ class Mazes:
         upper = np.argmax(col_free & ~below & (rows[None] != wall_row[:, None]), axis=1)
         lgate = np.argmax(row_free & left, axis=1)
         rgate = np.argmax(row_free & ~left & (cols[None] != wall_col[:, None]), axis=1)
-        sx, sy = _cell_size(h, w)
-
-        def centre(row: np.ndarray, col: np.ndarray) -> np.ndarray:
-            return np.stack([MAZE_X_RANGE[0] + (col + 0.5) * sx, MAZE_Y_RANGE[0] + (row + 0.5) * sy], axis=-1)
-
         cycle = [(lower, wall_col), (wall_row, rgate), (upper, wall_col), (wall_row, lgate)]
-        gates = np.stack([centre(r, c) for r, c in cycle], axis=1)
-        return cls(
-            grid=grid,
-            wall_x=MAZE_X_RANGE[0] + (wall_col + 0.5) * sx,
-            wall_y=MAZE_Y_RANGE[0] + (wall_row + 0.5) * sy,
-            gates=gates,
-        )
+        gates = np.stack([cell_center(r, c, w, h) for r, c in cycle], axis=1)
+        walls = cell_center(wall_row, wall_col, w, h)  # (N, 2): the crossing of the two wall lines
+        return cls(grid=grid, wall_x=walls[:, 0], wall_y=walls[:, 1], gates=gates)
 
     def room(self, p: np.ndarray) -> np.ndarray:
         """(N,) room index on the cycle: 0 BL, 1 BR, 2 TR, 3 TL (a gate point: the side it leans to)."""
@@ -117,8 +105,6 @@ class Mazes:
         a, b = np.asarray(a, np.float64)[:, :2], np.asarray(b, np.float64)[:, :2]
         t = np.linspace(0.0, 1.0, _LOS_SAMPLES)[None, :, None]
         pts = a[:, None] + t * (b - a)[:, None]  # (N, S, 2)
-        sx, sy = self.cell_size
         h, w = self.grid.shape[1:]
-        col = np.clip(np.floor((pts[..., 0] - MAZE_X_RANGE[0]) / sx).astype(np.int64), 0, w - 1)
-        row = np.clip(np.floor((pts[..., 1] - MAZE_Y_RANGE[0]) / sy).astype(np.int64), 0, h - 1)
+        row, col = cell_of(pts[..., 0], pts[..., 1], w, h)
         return ~self.grid[np.arange(a.shape[0])[:, None], row, col].any(axis=1)

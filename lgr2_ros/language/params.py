@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lgr2_ros.envs import workspace as ws
+from lgr2_ros.envs.maze_layout import cell_of
 from lgr2_ros.language.errors import ValidationError
 from lgr2_ros.language.tasks import (
     BIN_INNER_REACH,
@@ -251,13 +252,13 @@ def _check_maze(
                 f"{what}: ({_fmt(x)}, {_fmt(y)}) is outside the maze "
                 f"(x {x0:.2f}..{x1:.2f}, y {y0:.2f}..{y1:.2f})"
             )
-        row, col = _cell_of(x, y, width, height)
+        row, col = (int(v) for v in cell_of(x, y, width, height))
         where = f"({_fmt(x)}, {_fmt(y)})"
         if layout is not None and layout.is_gate(row, col):
             raise ValidationError(f"{what}: {where} is on a gate (row {row}, column {col})")
         if layout is not None and layout.is_wall(row, col):
             raise ValidationError(f"{what}: {where} is inside a maze wall (row {row}, column {col})")
-    row, col = _cell_of(goal[0], goal[1], width, height)
+    row, col = (int(v) for v in cell_of(goal[0], goal[1], width, height))
     if cell is not None and list(cell) != [row, col]:
         raise ValidationError(f"goal_cell {cell} does not contain the goal {goal[:2]}")
     if layout is not None:
@@ -269,14 +270,6 @@ def _check_maze(
         horiz = "left" if col <= 1 else "right" if col >= width - 2 else None
         room = f"{vert}_{horiz}" if vert and horiz else None
     return {"goal_cell": [row, col], "room": room}
-
-
-def _cell_of(x: float, y: float, width: int, height: int) -> tuple[int, int]:
-    sx = (ws.MAZE_X_RANGE[1] - ws.MAZE_X_RANGE[0]) / width
-    sy = (ws.MAZE_Y_RANGE[1] - ws.MAZE_Y_RANGE[0]) / height
-    col = min(max(math.floor((x - ws.MAZE_X_RANGE[0]) / sx), 0), width - 1)
-    row = min(max(math.floor((y - ws.MAZE_Y_RANGE[0]) / sy), 0), height - 1)
-    return row, col
 
 
 def _check_bin(goal: list[float], center: Any, source: str, tol: float) -> list[float] | None:

@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 import torch
 
+from lgr2_ros.envs.fetch_frame import SIM_STATE
 from lgr2_ros.rl import policy_io
 from lgr2_ros.rl.algorithm import Algorithm
 from lgr2_ros.rl.config import Config
@@ -41,7 +42,6 @@ from lgr2_ros.rl.sac import METRICS, SACAgent
 from lgr2_ros.rl.tasks import horizon
 
 KIND = "hierarchical"
-_MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 @dataclass(frozen=True)
@@ -295,7 +295,7 @@ class DriftProbe:
         u = env.unwrapped
         ends, returns = [], []
         for state, obs, subgoal in zip(self.states, self.obs, self.subgoal, strict=True):
-            mujoco.mj_setState(u.model, u.data, state, _MJ_STATE)
+            mujoco.mj_setState(u.model, u.data, state, SIM_STATE)
             mujoco.mj_forward(u.model, u.data)
             o, total = {"observation": obs}, 0.0
             for _ in range(k):
@@ -455,8 +455,8 @@ class Hierarchical(Algorithm):
                 high_actions.append(ha)
                 tested.append(test)
                 if snapshot:
-                    state = np.empty(mujoco.mj_stateSize(u.model, _MJ_STATE))
-                    mujoco.mj_getState(u.model, u.data, state, _MJ_STATE)
+                    state = np.empty(mujoco.mj_stateSize(u.model, SIM_STATE))
+                    mujoco.mj_getState(u.model, u.data, state, SIM_STATE)
                     states.append(state)
             if test:  # HAC's subgoal test: the lower level acts without exploration noise
                 action = self.low.act(obs["observation"][None], subgoal[None], deterministic=True)[0]
