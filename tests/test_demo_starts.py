@@ -3,14 +3,17 @@ reset seed, the trainer uses them for training episodes only, bad states and tas
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from lgr2_ros.rl.config import make_config
 from lgr2_ros.rl.demo_starts import DemoStarts, demo_starts
 from lgr2_ros.rl.demos import collect_demonstrations
+from lgr2_ros.rl.policy_io import load_policy
 from lgr2_ros.rl.tasks import make_env
 from lgr2_ros.rl.trainer import Trainer
 
@@ -119,3 +122,14 @@ def test_trainer_starts_training_episodes_only(tmp_path: Path) -> None:
     assert float(rows[-1].split(",")[column]) == 1.0
     # the demonstration the agent imitates is an ordinary start, not a restored state
     np.testing.assert_allclose(trainer.algo.demos.obs[0, 0, :3], [1.30, 0.75, 0.52], atol=1e-9)
+    # the exported policy records the demonstration and how training used it, and still loads
+    meta = json.loads((tmp_path / "policy" / "metadata.json").read_text())
+    assert meta["demonstration"] == {
+        "episodes": 1,
+        "source": "lgr2_ros.envs.experts scripted expert",
+        "weights": "demonstration",
+        "start_prob": 1.0,
+    }
+    demo = torch.load(tmp_path / "policy" / "demonstration.pt", weights_only=True)
+    assert demo["action"].shape == (49, 4)
+    load_policy(tmp_path / "policy", env=make_env("pick_place"), task="pick_place")

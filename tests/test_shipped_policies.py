@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lgr2_ros.rl.evaluation import evaluate
 from lgr2_ros.rl.policy_io import load_policy
 from lgr2_ros.rl.tasks import make_env
 
@@ -16,7 +17,7 @@ FOLDERS = sorted(p.parent for p in POLICIES.glob("*/*/metadata.json"))
 
 
 def test_policies_are_shipped() -> None:
-    assert {f"{f.parent.name}/{f.name}" for f in FOLDERS} >= {"reach/sac", "maze/lgr2"}
+    assert {f"{f.parent.name}/{f.name}" for f in FOLDERS} >= {"reach/sac", "maze/lgr2", "pick_place/l2r"}
 
 
 @pytest.mark.parametrize("folder", FOLDERS, ids=lambda f: f"{f.parent.name}/{f.name}")
@@ -32,3 +33,11 @@ def test_shipped_policy_loads_and_acts(folder: Path) -> None:
         low, high = env.action_space.low, env.action_space.high
         assert np.all(action >= low - 1e-6) and np.all(action <= high + 1e-6)
         obs, *_ = env.step(action)
+
+
+def test_shipped_pick_place_policy_delivers_the_block() -> None:
+    """Behaviour, not just loading: 0.98 on 100 fresh episodes when shipped; 20 of them here."""
+    env = make_env("pick_place")
+    policy = load_policy(POLICIES / "pick_place" / "l2r", env=env, task="pick_place")
+    result = evaluate(env, policy, episodes=20, seed=2_000_000)
+    assert result["success_rate"] >= 0.8

@@ -63,3 +63,20 @@ def demo_arrays(demos: list[Episode]) -> tuple[np.ndarray, np.ndarray]:
         np.concatenate([d.obs for d in demos]),
         np.concatenate([np.concatenate([d.goal, d.ag]) for d in demos]),
     )
+
+
+def demonstration_provenance(demos: list[Episode], start_prob: float) -> tuple[dict, dict]:
+    """The ``demonstration`` metadata entry and weights of an exported policy: which demonstration it
+    learned from (its arrays, if any) and how often training episodes started from its states."""
+    meta = {
+        "episodes": len(demos),
+        "source": "lgr2_ros.envs.experts scripted expert",
+        "weights": "demonstration" if demos else None,
+        "start_prob": start_prob,
+    }
+    if not demos:
+        return meta, {}
+    import torch
+
+    arrays = {name: torch.from_numpy(getattr(demos[0], name)) for name in ("obs", "ag", "goal", "action")}
+    return meta, {"demonstration": arrays}

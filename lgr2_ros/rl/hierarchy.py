@@ -34,7 +34,7 @@ from lgr2_ros.envs.fetch_frame import SIM_STATE
 from lgr2_ros.rl import policy_io
 from lgr2_ros.rl.algorithm import Algorithm
 from lgr2_ros.rl.config import Config
-from lgr2_ros.rl.demos import collect_demonstrations, demo_arrays, demo_buffer
+from lgr2_ros.rl.demos import collect_demonstrations, demo_arrays, demo_buffer, demonstration_provenance
 from lgr2_ros.rl.high_replay import SCORE_ON, HighReplay, HighRows
 from lgr2_ros.rl.replay import EpisodeReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.rollout import Episode
@@ -616,11 +616,7 @@ class Hierarchical(Algorithm):
                 "high": self.level_metadata(self.high, "high_actor"),
                 "low": self.level_metadata(self.low, "low_actor"),
             },
-            "demonstration": {
-                "episodes": len(self.demo_episodes),
-                "source": "lgr2_ros.envs.experts scripted expert",
-                "weights": "demonstration" if self.demo_episodes else None,
-            },
+            "demonstration": demonstration_provenance(self.demo_episodes, self.cfg.demo_start_prob)[0],
             "options": dataclasses.asdict(self.opts),
             "preset": self.cfg.preset,
             "seed": self.seed,
@@ -630,9 +626,5 @@ class Hierarchical(Algorithm):
 
     def export(self, folder: Path, info: dict) -> Path:
         weights = {"high_actor": self.high.actor.state_dict(), "low_actor": self.low.actor.state_dict()}
-        if self.demo_episodes:
-            d = self.demo_episodes[0]
-            weights["demonstration"] = {
-                name: torch.from_numpy(getattr(d, name)) for name in ("obs", "ag", "goal", "action")
-            }
+        weights |= demonstration_provenance(self.demo_episodes, self.cfg.demo_start_prob)[1]
         return policy_io.write_policy_folder(folder, self.metadata(info), weights)

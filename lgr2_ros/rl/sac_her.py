@@ -18,9 +18,9 @@ import torch
 from lgr2_ros.rl import policy_io
 from lgr2_ros.rl.algorithm import Algorithm
 from lgr2_ros.rl.config import Config
-from lgr2_ros.rl.demos import collect_demonstrations, demo_arrays, demo_buffer
+from lgr2_ros.rl.demos import collect_demonstrations, demo_arrays, demo_buffer, demonstration_provenance
 from lgr2_ros.rl.replay import EpisodeReplay, RewardFn, env_reward_fn
-from lgr2_ros.rl.rollout import rollout
+from lgr2_ros.rl.rollout import Episode, rollout
 from lgr2_ros.rl.sac import METRICS, SACAgent
 from lgr2_ros.rl.tasks import horizon
 
@@ -68,10 +68,11 @@ class SACHER(Algorithm):
             cfg.relabel_k,
         )
         self.demos = None
+        self.demo_episodes: list[Episode] = []
         if cfg.demo_episodes > 0:
-            episodes = collect_demonstrations(env, cfg.demo_episodes, seed)
-            self.demos = demo_buffer(episodes, self.horizon, self.reward_fn, cfg.relabel_k)
-            self.agent.update_normalizers(*demo_arrays(episodes))
+            self.demo_episodes = collect_demonstrations(env, cfg.demo_episodes, seed)
+            self.demos = demo_buffer(self.demo_episodes, self.horizon, self.reward_fn, cfg.relabel_k)
+            self.agent.update_normalizers(*demo_arrays(self.demo_episodes))
 
     @property
     def updates(self) -> int:
@@ -144,10 +145,11 @@ class SACHER(Algorithm):
             "horizon": self.horizon,
             "preset": cfg.preset,
             "seed": self.seed,
+            "demonstration": demonstration_provenance(self.demo_episodes, cfg.demo_start_prob)[0],
             **info,
         }
 
     def export(self, folder: Path, info: dict) -> Path:
-        return policy_io.write_policy_folder(
-            folder, self.metadata(info), {"actor": self.agent.actor.state_dict()}
-        )
+        weights = {"actor": self.agent.actor.state_dict()}
+        weights |= demonstration_provenance(self.demo_episodes, self.cfg.demo_start_prob)[1]
+        return policy_io.write_policy_folder(folder, self.metadata(info), weights)
