@@ -17,7 +17,12 @@ FOLDERS = sorted(p.parent for p in POLICIES.glob("*/*/metadata.json"))
 
 
 def test_policies_are_shipped() -> None:
-    assert {f"{f.parent.name}/{f.name}" for f in FOLDERS} >= {"reach/sac", "maze/lgr2", "pick_place/l2r"}
+    assert {f"{f.parent.name}/{f.name}" for f in FOLDERS} >= {
+        "reach/sac",
+        "maze/lgr2",
+        "pick_place/l2r",
+        "pick_place/lgr2",
+    }
 
 
 @pytest.mark.parametrize("folder", FOLDERS, ids=lambda f: f"{f.parent.name}/{f.name}")
@@ -35,9 +40,11 @@ def test_shipped_policy_loads_and_acts(folder: Path) -> None:
         obs, *_ = env.step(action)
 
 
-def test_shipped_pick_place_policy_delivers_the_block() -> None:
-    """Behaviour, not just loading: 0.98 on 100 fresh episodes when shipped; 20 of them here."""
+@pytest.mark.parametrize("algo", ["l2r", "lgr2"])
+def test_shipped_pick_place_policies_deliver_the_block(algo: str) -> None:
+    """Behaviour, not just loading: 0.98 (l2r) and 0.97 (lgr2) on 100 fresh episodes when shipped;
+    20 of them here."""
     env = make_env("pick_place")
-    policy = load_policy(POLICIES / "pick_place" / "l2r", env=env, task="pick_place")
+    policy = load_policy(POLICIES / "pick_place" / algo, env=env, task="pick_place")
     result = evaluate(env, policy, episodes=20, seed=2_000_000)
     assert result["success_rate"] >= 0.8
