@@ -25,6 +25,13 @@ FINGER_OPEN = 0.045
 SIM_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
+def sim_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """A copy of the simulator's state (``SIM_STATE``), as ``mj_setState`` restores it."""
+    state = np.empty(mujoco.mj_stateSize(model, SIM_STATE))
+    mujoco.mj_getState(model, data, state, SIM_STATE)
+    return state
+
+
 def goal_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)
 
@@ -122,9 +129,7 @@ class FetchFrameEnv(CameraRenderMixin, gym.Env):
 
     def sim_state(self) -> np.ndarray:
         """The simulator's state now, as ``reset(options={"state": ...})`` takes it."""
-        state = np.empty(mujoco.mj_stateSize(self.model, SIM_STATE))
-        mujoco.mj_getState(self.model, self.data, state, SIM_STATE)
-        return state
+        return sim_state(self.model, self.data)
 
     def _validated_state(self, state: Any) -> np.ndarray:
         if not self.accepts_start_state:

@@ -183,7 +183,6 @@ def snapshot_is_finite(s: Snapshot) -> bool:
 def subgoal_bounds(task: str, layout: MazeLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Box the higher level's subgoals live in (the env's subgoal_low/high)."""
     if task == "maze":
-        return (
-            subgoal_box(layout.width, layout.height) if layout else subgoal_box(ws.MAZE_CELLS, ws.MAZE_CELLS)
-        )
+        width, height = (layout.width, layout.height) if layout else (ws.MAZE_CELLS, ws.MAZE_CELLS)
+        return subgoal_box(width, height)
     return ws.SUBGOAL_OFFSET - ws.SUBGOAL_SCALE, ws.SUBGOAL_OFFSET + ws.SUBGOAL_SCALE

@@ -29,7 +29,7 @@ from torch import nn
 from lgr2_ros.rl import policy_io
 from lgr2_ros.rl.algorithm import Algorithm
 from lgr2_ros.rl.config import Config
-from lgr2_ros.rl.demos import collect_demonstrations, demonstration_provenance
+from lgr2_ros.rl.demos import collect_demonstrations, demonstration_metadata, demonstration_weights
 from lgr2_ros.rl.replay import Batch
 from lgr2_ros.rl.sac import METRICS, SACAgent
 
@@ -260,7 +260,6 @@ class DAC(Algorithm):
     def export(self, folder: Path, info: dict) -> Path:
         a, cfg = self.agent, self.cfg
         state, obs_mean, obs_std = self.folded_actor()
-        demo_meta, demo_weights = demonstration_provenance(self.demo_episodes, cfg.demo_start_prob)
         meta = {
             **self.task_metadata(),
             "network": {"hidden": cfg.hidden, "layers": cfg.layers, "activation": cfg.activation},
@@ -278,10 +277,12 @@ class DAC(Algorithm):
             "horizon": int(self.env.spec.max_episode_steps),
             "preset": cfg.preset,
             "seed": self.seed,
-            "demonstration": demo_meta,
+            "demonstration": demonstration_metadata(self.demo_episodes, cfg.demo_start_prob),
             **info,
         }
-        return policy_io.write_policy_folder(folder, meta, {"actor": state, **demo_weights})
+        return policy_io.write_policy_folder(
+            folder, meta, {"actor": state, **demonstration_weights(self.demo_episodes)}
+        )
 
 
 class DACPolicy:

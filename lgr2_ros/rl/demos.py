@@ -65,18 +65,25 @@ def demo_arrays(demos: list[Episode]) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def demonstration_provenance(demos: list[Episode], start_prob: float) -> tuple[dict, dict]:
-    """The ``demonstration`` metadata entry and weights of an exported policy: which demonstration it
-    learned from (its arrays, if any) and how often training episodes started from its states."""
-    meta = {
+def demonstration_metadata(demos: list[Episode], start_prob: float) -> dict:
+    """An exported policy's ``demonstration`` entry: how many it learned from, where they came
+    from, and how often training episodes started from their states."""
+    return {
         "episodes": len(demos),
         "source": "lgr2_ros.envs.experts scripted expert",
         "weights": "demonstration" if demos else None,
         "start_prob": start_prob,
     }
+
+
+def demonstration_weights(demos: list[Episode]) -> dict:
+    """The first demonstration's arrays as the policy folder's ``demonstration`` weights (none without)."""
     if not demos:
-        return meta, {}
+        return {}
     import torch
 
-    arrays = {name: torch.from_numpy(getattr(demos[0], name)) for name in ("obs", "ag", "goal", "action")}
-    return meta, {"demonstration": arrays}
+    return {
+        "demonstration": {
+            name: torch.from_numpy(getattr(demos[0], name)) for name in ("obs", "ag", "goal", "action")
+        }
+    }

@@ -30,11 +30,17 @@ import mujoco
 import numpy as np
 import torch
 
-from lgr2_ros.envs.fetch_frame import SIM_STATE
+from lgr2_ros.envs.fetch_frame import SIM_STATE, sim_state
 from lgr2_ros.rl import policy_io
 from lgr2_ros.rl.algorithm import Algorithm
 from lgr2_ros.rl.config import Config
-from lgr2_ros.rl.demos import collect_demonstrations, demo_arrays, demo_buffer, demonstration_provenance
+from lgr2_ros.rl.demos import (
+    collect_demonstrations,
+    demo_arrays,
+    demo_buffer,
+    demonstration_metadata,
+    demonstration_weights,
+)
 from lgr2_ros.rl.high_replay import SCORE_ON, HighReplay, HighRows
 from lgr2_ros.rl.replay import EpisodeReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.rollout import Episode
@@ -455,9 +461,7 @@ class Hierarchical(Algorithm):
                 high_actions.append(ha)
                 tested.append(test)
                 if snapshot:
-                    state = np.empty(mujoco.mj_stateSize(u.model, SIM_STATE))
-                    mujoco.mj_getState(u.model, u.data, state, SIM_STATE)
-                    states.append(state)
+                    states.append(sim_state(u.model, u.data))
             if test:  # HAC's subgoal test: the lower level acts without exploration noise
                 action = self.low.act(obs["observation"][None], subgoal[None], deterministic=True)[0]
             else:
@@ -616,7 +620,7 @@ class Hierarchical(Algorithm):
                 "high": self.level_metadata(self.high, "high_actor"),
                 "low": self.level_metadata(self.low, "low_actor"),
             },
-            "demonstration": demonstration_provenance(self.demo_episodes, self.cfg.demo_start_prob)[0],
+            "demonstration": demonstration_metadata(self.demo_episodes, self.cfg.demo_start_prob),
             "options": dataclasses.asdict(self.opts),
             "preset": self.cfg.preset,
             "seed": self.seed,
@@ -626,5 +630,5 @@ class Hierarchical(Algorithm):
 
     def export(self, folder: Path, info: dict) -> Path:
         weights = {"high_actor": self.high.actor.state_dict(), "low_actor": self.low.actor.state_dict()}
-        weights |= demonstration_provenance(self.demo_episodes, self.cfg.demo_start_prob)[1]
+        weights |= demonstration_weights(self.demo_episodes)
         return policy_io.write_policy_folder(folder, self.metadata(info), weights)

@@ -18,7 +18,13 @@ import torch
 from lgr2_ros.rl import policy_io
 from lgr2_ros.rl.algorithm import Algorithm
 from lgr2_ros.rl.config import Config
-from lgr2_ros.rl.demos import collect_demonstrations, demo_arrays, demo_buffer, demonstration_provenance
+from lgr2_ros.rl.demos import (
+    collect_demonstrations,
+    demo_arrays,
+    demo_buffer,
+    demonstration_metadata,
+    demonstration_weights,
+)
 from lgr2_ros.rl.replay import EpisodeReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.rollout import Episode, rollout
 from lgr2_ros.rl.sac import METRICS, SACAgent
@@ -145,11 +151,11 @@ class SACHER(Algorithm):
             "horizon": self.horizon,
             "preset": cfg.preset,
             "seed": self.seed,
-            "demonstration": demonstration_provenance(self.demo_episodes, cfg.demo_start_prob)[0],
+            "demonstration": demonstration_metadata(self.demo_episodes, cfg.demo_start_prob),
             **info,
         }
 
     def export(self, folder: Path, info: dict) -> Path:
         weights = {"actor": self.agent.actor.state_dict()}
-        weights |= demonstration_provenance(self.demo_episodes, self.cfg.demo_start_prob)[1]
+        weights |= demonstration_weights(self.demo_episodes)
         return policy_io.write_policy_folder(folder, self.metadata(info), weights)
