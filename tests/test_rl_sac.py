@@ -68,6 +68,18 @@ def test_tanh_gaussian_log_prob_matches_torch_distributions() -> None:
     torch.testing.assert_close(log_prob, dist.log_prob(torch.tanh(pre)), atol=2e-3, rtol=1e-4)
 
 
+def test_acting_samples_the_action_the_loss_would_sample() -> None:
+    """``sample`` (acting) and ``forward`` (losses) draw the same noise: same seed, same action."""
+    torch.manual_seed(1)
+    actor = TanhGaussianActor(4, 3, 16, 2)
+    obs = torch.randn(8, 4)
+    torch.manual_seed(5)
+    action = actor(obs)[0]
+    torch.manual_seed(5)
+    assert torch.equal(actor.sample(obs), action)
+    assert not torch.equal(actor.sample(obs), action)  # the next draw differs
+
+
 def test_polyak_update_is_the_convex_combination() -> None:
     agent = SACAgent(OBS, G, A, small_cfg(polyak=0.9))
     with torch.no_grad():

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from lgr2_ros.rl.allocator import tune_allocator
 from lgr2_ros.rl.config import bf16_hardware, make_config
 from lgr2_ros.rl.networks import EnsembleCritic
 from lgr2_ros.rl.sac import SACAgent, update_flops
@@ -171,6 +172,7 @@ def _critic_fusion(in_dim: int, reps: int = 5, n: int = 30) -> dict:
 def run(args: argparse.Namespace) -> int:
     cfg = _bench_cfg(**({"threads": args.threads} if args.threads else {}))
     torch.set_num_threads(cfg.threads)
+    malloc_tuned = tune_allocator()  # process-wide: SB3's blocks get it too
     torch.manual_seed(0)
     env = make_env(args.task)
     ours = SACHER(env, args.task, cfg, seed=0)
@@ -271,6 +273,7 @@ def run(args: argparse.Namespace) -> int:
         "torch": torch.__version__,
         "cpu": platform.processor() or platform.machine(),
         "cpu_bf16_units": bf16_hardware(),  # whether the cpu preset's bf16 "auto" is on here
+        "malloc_tuned": malloc_tuned,  # allocator.py; LGR2_MALLOC_TUNE=0 measures without it
         "note": "medians of alternating blocks in one process; the machine is shared, so absolute "
         "numbers are noisy but ours and SB3 see the same load",
     }

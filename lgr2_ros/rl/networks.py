@@ -96,5 +96,11 @@ class TanhGaussianActor(nn.Module):
         log_prob = log_prob - (2.0 * (math.log(2.0) - pre - nnf.softplus(-2.0 * pre))).sum(-1)
         return action, log_prob, torch.tanh(mean)
 
+    def sample(self, obs: torch.Tensor) -> torch.Tensor:
+        """The action ``forward`` would sample (same noise draw), without the log-prob it needs
+        for the losses: acting takes this every tick, and the log-prob was a third of it."""
+        mean, log_std = self._features(obs)
+        return torch.tanh(mean + log_std.exp() * torch.randn_like(mean))
+
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self._features(obs)[0])

@@ -121,7 +121,7 @@ class SACAgent:
         x = self._inputs(
             torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(goal, dtype=torch.float32)
         )
-        a = self.actor.deterministic(x) if deterministic else self.actor(x)[0]
+        a = self.actor.deterministic(x) if deterministic else self.actor.sample(x)
         return a.double().numpy() * self.action_scale + self.action_bias
 
     # ---- update -----------------------------------------------------------------------------------

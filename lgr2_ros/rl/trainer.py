@@ -26,6 +26,7 @@ import torch
 from tqdm import tqdm
 
 from lgr2_ros.rl.algorithm import Algorithm, algorithm_class
+from lgr2_ros.rl.allocator import tune_allocator
 from lgr2_ros.rl.config import Config, save_config
 from lgr2_ros.rl.demo_starts import DemoStarts, demo_starts
 from lgr2_ros.rl.evaluation import evaluate
@@ -107,6 +108,7 @@ class Trainer:
         self.out.mkdir(parents=True, exist_ok=True)
         self.progress, self.tensorboard = progress, tensorboard
         torch.set_num_threads(cfg.threads)
+        tune_allocator()
         torch.manual_seed(seed)
         # env_factory (e.g. the ROS graph): one environment; evaluations run between its episodes
         self.env = env_factory() if env_factory is not None else make_env(task)
