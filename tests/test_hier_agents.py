@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from lgr2_ros.language.maze_route import Mazes
 from lgr2_ros.rl.config import make_config
 from lgr2_ros.rl.dac import DAC, with_absorbing
 from lgr2_ros.rl.evaluation import run_episode
@@ -124,7 +125,7 @@ def test_relative_subgoals_stay_within_reach_of_the_segment_start(tmp_path) -> N
     np.testing.assert_allclose(space.action(g, origin), [[0.05, -0.1], [0.05, -0.05]])
     far = np.array([[1.45, 0.95, 0.42], [1.0, 0.5, 0.42]])  # HAC's hindsight action saturates at r
     np.testing.assert_allclose(space.action(far, origin), [[0.1, 0.1], [-0.1, -0.05]])
-    with pytest.raises(ValueError, match="relative subgoals need"):
+    with pytest.raises(ValueError, match="relative or reach-cut subgoals need"):
         space.subgoal(np.zeros(2))
     with pytest.raises(ValueError, match="radius must be > 0"):
         SubgoalSpace(space.low, space.high, radius=0.0)
@@ -139,6 +140,31 @@ def test_relative_subgoals_stay_within_reach_of_the_segment_start(tmp_path) -> N
     assert policy.space.radius == 0.06
     np.testing.assert_allclose(policy.subgoal(obs), algo.eval_policy().subgoal(obs))
     assert np.all(np.abs(policy.subgoal(obs) - obs["achieved_goal"]) <= 0.06 + 1e-6)
+
+
+def test_reach_cut_subgoals_are_straight_moves_short_of_the_walls(tmp_path) -> None:
+    env = make_env("maze")
+    obs, _ = env.reset(seed=3)
+    space = SubgoalSpace.of(env, reach=0.15)
+    acts = np.random.default_rng(0).uniform(space.action_low, space.action_high, (200, 2))
+    g = space.subgoal(acts, obs["achieved_goal"], obs["observation"])
+    step = np.linalg.norm(g[:, :2] - obs["achieved_goal"][:2], axis=-1)
+    assert step.max() <= 0.15 + 1e-9 and step.max() > 0.14  # far asks are cut to R ...
+    mazes = Mazes.from_obs(np.repeat(obs["observation"][None], 200, 0))
+    assert mazes.line_of_sight(np.repeat(obs["achieved_goal"][None], 200, 0), g).all()  # ... and walls
+    np.testing.assert_allclose(space.subgoal(acts[0], obs["achieved_goal"], obs["observation"]), g[0])
+    with pytest.raises(ValueError, match="need the observation"):
+        space.subgoal(acts, obs["achieved_goal"])
+    with pytest.raises(ValueError, match="has none"):
+        SubgoalSpace.of(make_env("pick_place"), reach=0.15)
+    cfg = make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": 5, "subgoal_reach": 0.1}})
+    algo = LGR2(env, "maze", cfg, 0)
+    ep, _ = algo.run_episode(env, 0, random_actions=True)
+    hop = np.linalg.norm(ep.subgoal[ep.starts] - ep.ag[ep.starts], axis=-1)
+    assert np.all(hop <= 0.1 + 1e-6)  # stored as float32
+    policy = load_policy(algo.export(tmp_path / "policy", {}), env=env)
+    assert policy.space.reach == 0.1
+    np.testing.assert_allclose(policy.subgoal(obs), algo.eval_policy().subgoal(obs))
 
 
 def test_absorbing_states() -> None:

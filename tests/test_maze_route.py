@@ -88,6 +88,22 @@ def test_line_of_sight_is_cut_by_walls_and_passes_gates() -> None:
     np.testing.assert_array_equal(m.line_of_sight(a, b), [True, False, True, False])
 
 
+def test_visible_point_stops_short_of_the_first_wall() -> None:
+    lay = MazeLayout(11, 11, wall_col=5, wall_row=5, gates=((2, 5), (8, 5), (5, 2), (5, 8)))
+    m = Mazes.from_obs(_obs(lay, 3))
+    a = np.array([lay.cell_center(1, 1), lay.cell_center(1, 1), lay.cell_center(2, 3)])
+    b = np.array([lay.cell_center(3, 3), lay.cell_center(1, 9), lay.cell_center(2, 7)])
+    p = m.visible_point(a, b, margin=0.02)
+    np.testing.assert_allclose(p[[0, 2]], b[[0, 2]])  # in sight (the last through a gate): b itself
+    assert m.line_of_sight(a[1:2], p[1:2])[0]  # stopped at the vertical wall, before cell (1, 5)
+    wall_edge = lay.cell_center(1, 5)[0] - 0.5 * lay.cell_size[0]
+    assert wall_edge - 0.02 - 0.02 <= p[1, 0] <= wall_edge - 0.02 + 1e-9  # margin, 2 cm sampling
+    np.testing.assert_allclose(p[1, 1], a[1, 1])  # on the segment
+    # a start next to the wall: the margin never pulls the point behind the start
+    start = np.array([[wall_edge - 0.005, a[1, 1]]])
+    np.testing.assert_allclose(m.visible_point(start, b[1:2], margin=0.02), start)
+
+
 def test_a_non_maze_observation_is_refused() -> None:
     with pytest.raises(ValueError, match="square wall grid"):
         Mazes.from_obs(np.zeros((2, 20)))

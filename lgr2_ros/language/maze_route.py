@@ -100,11 +100,26 @@ class Mazes:
         backward = via((i - 1) % 4, (i - nb) % 4, (i - nb) % 4, np.maximum(nb - 1, 0))
         return np.where(i == j, np.linalg.norm(a - b, axis=-1), np.minimum(forward, backward))
 
-    def line_of_sight(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(N,) bool: the straight segment a -> b (xy) crosses no wall cell, its end points included."""
+    def _blocked(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """xy of a and b (N, 2) and, for ``_LOS_SAMPLES`` points from a to b, whether each is in a wall."""
         a, b = np.asarray(a, np.float64)[:, :2], np.asarray(b, np.float64)[:, :2]
         t = np.linspace(0.0, 1.0, _LOS_SAMPLES)[None, :, None]
         pts = a[:, None] + t * (b - a)[:, None]  # (N, S, 2)
         h, w = self.grid.shape[1:]
         row, col = cell_of(pts[..., 0], pts[..., 1], w, h)
-        return ~self.grid[np.arange(a.shape[0])[:, None], row, col].any(axis=1)
+        return a, b, self.grid[np.arange(a.shape[0])[:, None], row, col]
+
+    def line_of_sight(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(N,) bool: the straight segment a -> b (xy) crosses no wall cell, its end points included."""
+        return ~self._blocked(a, b)[2].any(axis=1)
+
+    def visible_point(self, a: np.ndarray, b: np.ndarray, margin: float) -> np.ndarray:
+        """(N, 2) xy: b where a sees it, else the segment's last free point before its first wall,
+        pulled ``margin`` back towards a (never past a): how far a straight move towards b gets."""
+        a, b, blocked = self._blocked(a, b)
+        hit = blocked.any(axis=1)
+        first = np.argmax(blocked, axis=1)  # index of the first sample in a wall
+        t = np.where(hit, np.maximum(first - 1, 0) / (_LOS_SAMPLES - 1), 1.0)
+        length = np.linalg.norm(b - a, axis=-1)
+        t = np.where(hit, np.maximum(t - margin / np.maximum(length, 1e-12), 0.0), t)
+        return a + t[:, None] * (b - a)

@@ -50,7 +50,7 @@ class HAC(Hierarchical):
             next_obs=np.concatenate([ep.obs[e], ep.obs[e][p]]),
             goal=np.concatenate([ep.goal[s], ep.goal[s][p]]),
             action=np.concatenate([hindsight, ep.high_action[p]]),
-            subgoal=np.concatenate([self.space.subgoal(hindsight, ep.ag[s]), ep.subgoal[s][p]]),
+            subgoal=np.concatenate([self.space.subgoal(hindsight, ep.ag[s], ep.obs[s]), ep.subgoal[s][p]]),
             reward=np.concatenate(
                 [self.low_reward(reached, ep.goal[s]), np.full(p.shape[0], -float(self.k))]
             ).astype(np.float32),

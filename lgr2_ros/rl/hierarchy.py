@@ -31,6 +31,8 @@ import numpy as np
 import torch
 
 from lgr2_ros.envs.fetch_frame import SIM_STATE, sim_state
+from lgr2_ros.envs.maze import MazeEnv
+from lgr2_ros.language.maze_route import Mazes
 from lgr2_ros.rl import policy_io
 from lgr2_ros.rl.algorithm import Algorithm
 from lgr2_ros.rl.config import Config
@@ -61,6 +63,8 @@ class HierOptions:
     HAC's subgoal-testing rate lambda. ``drift_every``: episodes between reward-drift
     measurements (0: off). ``subgoal_radius``: None for subgoals anywhere in the box (the
     paper's), or r for offsets within [-r, r] of where the segment starts (``SubgoalSpace``).
+    ``subgoal_reach`` (maze): None, or R to cut every subgoal to a straight move of at most R that
+    stops short of the walls (``SubgoalSpace``).
     """
 
     k: int
@@ -69,6 +73,7 @@ class HierOptions:
     subgoal_test_prob: float = 0.3
     drift_every: int = 25
     subgoal_radius: float | None = None
+    subgoal_reach: float | None = None
 
     PASSTHROUGH: ClassVar[tuple[str, ...]] = ("reward_params",)
 
@@ -94,24 +99,34 @@ class SubgoalSpace:
     ``radius=None`` (the paper's): the action is the subgoal's position in the box. With a
     ``radius`` r (HIRO-style relative subgoals) it is an offset in [-r, r] from ``origin``, the
     achieved goal where the segment starts, so every subgoal lies within one segment's reach;
-    subgoals are clipped to the box either way.
+    subgoals are clipped to the box either way. ``reach`` R (maze only) then cuts the subgoal to
+    what a straight move from ``origin`` gets to: at most R away and short of the first wall on
+    the way (read from the observation), so no subgoal asks the lower level to cross a wall.
     """
 
-    def __init__(self, low: np.ndarray, high: np.ndarray, radius: float | None = None) -> None:
+    WALL_MARGIN = 0.02  # m kept from the wall a reach-cut subgoal stops at
+
+    def __init__(
+        self, low: np.ndarray, high: np.ndarray, radius: float | None = None, reach: float | None = None
+    ) -> None:
         self.low, self.high = np.asarray(low, np.float64), np.asarray(high, np.float64)
         if self.low.shape != self.high.shape or np.any(self.high < self.low):
             raise ValueError(f"bad subgoal bounds {self.low} .. {self.high}")
         self.free = self.high > self.low
         if not self.free.any():
             raise ValueError("the subgoal space has no free coordinate")
-        if radius is not None and not radius > 0:
-            raise ValueError(f"subgoal radius must be > 0 (or None for absolute subgoals), got {radius}")
+        for name, v in (("radius", radius), ("reach", reach)):
+            if v is not None and not v > 0:
+                raise ValueError(f"subgoal {name} must be > 0 (or None), got {v}")
         self.radius = None if radius is None else float(radius)
+        self.reach = None if reach is None else float(reach)
 
     @classmethod
-    def of(cls, env: gym.Env, radius: float | None = None) -> SubgoalSpace:
+    def of(cls, env: gym.Env, radius: float | None = None, reach: float | None = None) -> SubgoalSpace:
         u = env.unwrapped
-        return cls(u.subgoal_low, u.subgoal_high, radius)
+        if reach is not None and not isinstance(u, MazeEnv):
+            raise ValueError("subgoal_reach cuts subgoals at the maze's walls; this task has none")
+        return cls(u.subgoal_low, u.subgoal_high, radius, reach)
 
     @property
     def action_low(self) -> np.ndarray:
@@ -123,19 +138,38 @@ class SubgoalSpace:
 
     def _origin(self, origin: np.ndarray | None) -> np.ndarray:
         if origin is None:
-            raise ValueError("relative subgoals need the achieved goal the segment starts from")
-        return np.asarray(origin, np.float64)[..., self.free]
+            raise ValueError("relative or reach-cut subgoals need the achieved goal the segment starts from")
+        return np.asarray(origin, np.float64)
 
-    def subgoal(self, action: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:
-        """Higher-level actions (..., n_free) -> full subgoals (..., goal_dim), clipped to the box."""
+    def subgoal(
+        self, action: np.ndarray, origin: np.ndarray | None = None, obs: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Higher-level actions (..., n_free) -> full subgoals (..., goal_dim), clipped to the box
+        (``obs``, the segment's first observation, only for ``reach``)."""
         full = np.broadcast_to(self.low, (*action.shape[:-1], self.low.shape[0])).copy()
-        full[..., self.free] = action if self.radius is None else self._origin(origin) + action
-        return np.clip(full, self.low, self.high)
+        if self.radius is not None:
+            action = self._origin(origin)[..., self.free] + action
+        full[..., self.free] = action
+        full = np.clip(full, self.low, self.high)
+        if self.reach is None:
+            return full
+        if obs is None:
+            raise ValueError("reach-cut subgoals need the observation (the maze's walls)")
+        o = np.broadcast_to(self._origin(origin), full.shape).reshape(-1, full.shape[-1])
+        flat = full.reshape(-1, full.shape[-1]).copy()
+        step = flat[:, :2] - o[:, :2]
+        scale = np.minimum(1.0, self.reach / np.maximum(np.linalg.norm(step, axis=-1), 1e-12))
+        target = o[:, :2] + scale[:, None] * step
+        mazes = Mazes.from_obs(np.broadcast_to(obs, (*full.shape[:-1], np.shape(obs)[-1])))
+        flat[:, :2] = mazes.visible_point(o, target, self.WALL_MARGIN)
+        return flat.reshape(full.shape)
 
     def action(self, subgoal: np.ndarray, origin: np.ndarray | None = None) -> np.ndarray:
         """Achieved goals -> the higher-level action that asks for them (HAC's hindsight action)."""
         g = np.clip(subgoal, self.low, self.high)[..., self.free]
-        return g if self.radius is None else np.clip(g - self._origin(origin), -self.radius, self.radius)
+        if self.radius is None:
+            return g
+        return np.clip(g - self._origin(origin)[..., self.free], -self.radius, self.radius)
 
 
 def explore(
@@ -241,7 +275,8 @@ class HierarchicalPolicy:
 
     def subgoal(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """The higher level's subgoal (full achieved-goal coordinates, inside the bounds) for g*."""
-        return self.space.subgoal(self.high(obs["observation"], obs["desired_goal"]), obs["achieved_goal"])
+        high = self.high(obs["observation"], obs["desired_goal"])
+        return self.space.subgoal(high, obs["achieved_goal"], obs["observation"])
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         if self.t % self.k == 0:
@@ -261,7 +296,10 @@ class HierarchicalPolicy:
             return lambda o, g: p.act({"observation": o, "desired_goal": g})
 
         space = SubgoalSpace(
-            np.asarray(meta["subgoal_low"]), np.asarray(meta["subgoal_high"]), meta.get("subgoal_radius")
+            np.asarray(meta["subgoal_low"]),
+            np.asarray(meta["subgoal_high"]),
+            meta.get("subgoal_radius"),
+            meta.get("subgoal_reach"),
         )
         return cls(call(levels["high"]), call(levels["low"]), space, int(meta["k"]))
 
@@ -337,7 +375,7 @@ class Hierarchical(Algorithm):
         self.horizon = horizon(env)
         self.opts = HierOptions.from_config(cfg, self.horizon)
         self.k = self.opts.k
-        self.space = SubgoalSpace.of(env, self.opts.subgoal_radius)
+        self.space = SubgoalSpace.of(env, self.opts.subgoal_radius, self.opts.subgoal_reach)
         self.rng = np.random.default_rng(seed)
         self.low_reward = env_reward_fn(env)
         self.low = SACAgent(self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high)
@@ -455,7 +493,7 @@ class Hierarchical(Algorithm):
                     self.rng,
                     random_actions,
                 )
-                subgoal = space.subgoal(ha, obs["achieved_goal"])
+                subgoal = space.subgoal(ha, obs["achieved_goal"], obs["observation"])
                 test = self.uses_subgoal_tests and not random_actions
                 test = test and self.rng.random() < self.opts.subgoal_test_prob
                 high_actions.append(ha)
@@ -616,6 +654,7 @@ class Hierarchical(Algorithm):
             "subgoal_high": self.space.high.tolist(),
             "subgoal_free": self.space.free.tolist(),
             "subgoal_radius": self.space.radius,
+            "subgoal_reach": self.space.reach,
             "levels": {
                 "high": self.level_metadata(self.high, "high_actor"),
                 "low": self.level_metadata(self.low, "low_actor"),
