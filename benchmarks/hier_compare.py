@@ -339,20 +339,23 @@ def main() -> None:
         if src.resolve() != dest.resolve():
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dest)
+    # the grid's --set overrides go in every title (e.g. demonstration starts, UTD)
+    setting = ", ".join(f"{k}={v}" for k, v in overrides.items())
+    setting = f" ({setting})" if setting else ""
     for task in args.tasks:
         task_runs = [run_dir(runs, t, a, s) for t, a, s in grid if t == task]
-        plot(task_runs, results / f"{task}_success.png", f"{task}: success vs steps")
+        plot(task_runs, results / f"{task}_success.png", f"{task}: success vs steps{setting}")
         plot(
             task_runs,
             results / f"{task}_final_distance.png",
-            f"{task}: final distance to the goal (m)",
+            f"{task}: final distance to the goal (m){setting}",
             "eval/final_distance",
         )
         if {"lgr2", "lgr2_no_her"} <= set(args.algos):
             plot(
                 [run_dir(runs, t, a, s) for t, a, s in grid if t == task and a in ("lgr2", "lgr2_no_her")],
                 results / f"{task}_no_her.png",
-                f"{task}: HER ablation",
+                f"{task}: HER ablation{setting}",
             )
 
 
