@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -63,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     ax.set_ylabel(args.metric.split("/")[-1].replace("_", " "))
     if args.metric.endswith("success_rate"):
         ax.set_ylim(-0.02, 1.02)
-    ax.set_title(args.title or args.metric)
+    ax.set_title(textwrap.fill(args.title or args.metric, 64))  # long titles wrap, not clip
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
