@@ -83,12 +83,15 @@ class TanhGaussianActor(nn.Module):
         mean, log_std = self.head(x).chunk(2, dim=-1)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
+    def _draw(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(mean, log_std, noise, pre-tanh sample): the one noise draw acting and the losses share."""
+        mean, log_std = self._features(obs)
+        noise = torch.randn_like(mean)
+        return mean, log_std, noise, mean + log_std.exp() * noise
+
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Sample with the reparameterisation trick: (action, log_prob, deterministic action)."""
-        mean, log_std = self._features(obs)
-        std = log_std.exp()
-        noise = torch.randn_like(mean)
-        pre = mean + std * noise
+        mean, log_std, noise, pre = self._draw(obs)
         action = torch.tanh(pre)
         # log N(pre; mean, std) minus the tanh Jacobian, in the numerically stable form
         # log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)).
@@ -97,10 +100,9 @@ class TanhGaussianActor(nn.Module):
         return action, log_prob, torch.tanh(mean)
 
     def sample(self, obs: torch.Tensor) -> torch.Tensor:
-        """The action ``forward`` would sample (same noise draw), without the log-prob it needs
-        for the losses: acting takes this every tick, and the log-prob was a third of it."""
-        mean, log_std = self._features(obs)
-        return torch.tanh(mean + log_std.exp() * torch.randn_like(mean))
+        """The action ``forward`` would sample, without the log-prob it needs for the losses:
+        acting takes this every tick, and the log-prob was a third of it."""
+        return torch.tanh(self._draw(obs)[3])
 
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self._features(obs)[0])
