@@ -63,8 +63,12 @@ def test_lockstep_episode_reaches_the_goal_and_the_bag_replays_the_summary(tmp_p
     contents = read_bag(bag)
     assert contents.summary["episodes"] == summary["episodes"]
     assert contents.summary["success_rate"] == summary["success_rate"]
+    # every episode was scored with its commands: the evaluator waited to be matched to the controller
+    assert [len(e.data.commands) >= 3 for e in contents.episodes] == [True, True]
     for key in ("time_to_success_s", "path_length_m", "command_jerk_rms"):
-        assert math.isclose(contents.summary[key], summary[key], rel_tol=1e-9), key
+        bag_value, node_value = contents.summary[key], summary[key]
+        assert bag_value is not None and node_value is not None, (key, bag_value, node_value)
+        assert math.isclose(bag_value, node_value, rel_tol=1e-9), (key, bag_value, node_value)
     assert contents.qos[names.REWARD_PARAMS] == ["transient_local"]
     assert contents.qos[names.GOAL] == ["transient_local"]
     assert contents.qos[names.EE_POSE] == ["volatile"]
@@ -339,6 +343,24 @@ def test_sigint_to_the_evaluator_leaves_a_readable_bag(tmp_path, procs) -> None:
         assert n == reader.message_count > 0
         topics = {c.topic for c in reader.connections if c.msgcount}
     assert {names.EE_POSE, names.GRIPPER_CMD, names.STATUS, names.REWARD_PARAMS} <= topics
+
+
+def test_the_evaluator_waits_to_be_matched_to_a_controller_before_scoring(procs) -> None:
+    for node, extra in (
+        ("sim_bridge", {"mode": "lockstep", "start_paused": True}),
+        ("language", {}),
+        ("planner", {"use_sim_time": True}),
+    ):
+        procs.node(node, task="pick_place", **extra)
+    ev = procs.start(
+        "evaluate",
+        node_cmd("evaluate", task="pick_place", episodes=1, graph_timeout=8.0, use_sim_time=True),
+        stdout=subprocess.PIPE,
+    )
+    out, _ = ev.communicate(timeout=60)
+    assert ev.returncode == 1
+    assert f"graph still lacks a publisher of {names.GRIPPER_CMD}" in procs.log("evaluate")
+    assert json.loads(out.decode().strip().splitlines()[-1])["episodes"] == 0
 
 
 def test_train_fine_tunes_through_the_graph_and_evaluate_runs_there(tmp_path) -> None:

@@ -47,6 +47,7 @@ DEFAULTS = {
     "bag": "",
     "summary": "",
     "max_ticks": 0,
+    "graph_timeout": 60.0,
     "ack_timeout": 30.0,
     "episode_timeout": 120.0,
     "record_images": True,
@@ -79,13 +80,14 @@ class Evaluate(Lgr2Node):
         self._ticks: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         bag = self.param("bag")
         self.bag = BagRecorder(bag) if bag else None
+        self._subs: dict[str, object] = {}
         for spec in names.TOPICS:
             if spec.type.startswith("sensor_msgs/msg/Image") and not self.param("record_images"):
                 continue
             msg_type = convert.message_class(spec.type)
             if self.bag is not None:
                 self.bag.add_topic(spec.name, spec.type, spec.qos)
-            self.create_subscription(
+            self._subs[spec.name] = self.create_subscription(
                 msg_type,
                 spec.name,
                 lambda raw, s=spec, t=msg_type: self._on_raw(s, t, raw),
@@ -195,15 +197,33 @@ class Evaluate(Lgr2Node):
             raise RuntimeError(f"sim_bridge refused seed {seed}: {res.results[0].reason}")
 
     def wait_for_graph(self, timeout: float = 60.0) -> None:
-        """Until the language and planner nodes listen to instructions (publishing earlier loses them)."""
+        """Until the language and planner nodes listen to instructions (publishing earlier loses
+        them) and every topic the episode metrics read has a matched publisher here.
+
+        Seeing a node in the graph is not being matched to it: under load, DDS can match the
+        controller to sim_bridge well before to us, and a short episode would then be scored
+        and recorded without its commands.
+        """
+        metric_topics = [names.STATUS, names.EE_POSE, names.GRIPPER_CMD]
+        if self._needs_object:
+            metric_topics.append(names.OBJECT_POSE)
         deadline = time.monotonic() + timeout
-        while not {"language", "planner"} <= {
-            i.node_name for i in self.get_subscriptions_info_by_topic(names.INSTRUCTION)
-        }:
+        while True:
+            listeners = {i.node_name for i in self.get_subscriptions_info_by_topic(names.INSTRUCTION)}
+            missing = [
+                f"{n} subscribing to {names.INSTRUCTION}"
+                for n in ("language", "planner")
+                if n not in listeners
+            ]
+            missing += [
+                f"a publisher of {t}" for t in metric_topics if self._subs[t].get_publisher_count() == 0
+            ]
+            if not missing:
+                return
             if self.stop.is_set():
                 raise StopRequestedError
             if time.monotonic() > deadline:
-                raise TimeoutError("no language and planner nodes subscribe to /lgr2/instruction")
+                raise TimeoutError(f"after {timeout:g} s the graph still lacks {', '.join(missing)}")
             time.sleep(0.02)
 
     def run_episode(self, index: int) -> dict:
@@ -311,7 +331,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         n = int(node.param("episodes"))
         if n > 0:
-            node.wait_for_graph()
+            node.wait_for_graph(float(node.param("graph_timeout")))
         for i in range(n):
             node.results.append(node.run_episode(i))
     except StopRequestedError:
