@@ -15,12 +15,14 @@ $(STAMP): requirements.txt setup.py setup.cfg scripts/system_deps.sh
 	touch $(STAMP)
 
 # The main job: every task with its scripted expert (one PNG per task), then the whole ROS
-# graph in lockstep (sim_bridge, language, planner, controller, evaluate): instructions in
-# words, episodes recorded to a rosbag2 bag, the success rate printed, a top-view plot.
+# graph in lockstep (sim_bridge, language, planner, controller, evaluate) driving the shipped
+# LGR2 policy: instructions in words, episodes recorded to a rosbag2 bag, the success rate
+# printed, a top-view plot.
 demo: $(STAMP)
 	$(BIN)/lgr2 demo --out out/demo
 	rm -rf out/bag_pick_place
-	$(BIN)/lgr2 bringup --task pick_place --mode lockstep --evaluate 3 --bag out/bag_pick_place --log-dir out/logs
+	$(BIN)/lgr2 bringup --task pick_place --mode lockstep --evaluate 3 --policy policies/pick_place/lgr2 \
+		--bag out/bag_pick_place --log-dir out/logs
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q tests; rc=$$?; \
