@@ -59,12 +59,21 @@ def test_hindsight_action_and_subgoal_testing_rows(hac: HAC) -> None:
     np.testing.assert_array_equal(rows.obs[:3], ep.obs[[0, K, 2 * K]])
     np.testing.assert_array_equal(rows.next_obs[:3], ep.obs[[K, 2 * K, 3 * K]])
     assert np.all(rows.discount[:3] == 1) and not rows.fixed[:3].any()
-    # 3. subgoal testing: only segment 0 was tested and missed -> original action, -k, no bootstrap
+    # 3. subgoal testing: only segment 0 was tested and missed -> original action, -H, no bootstrap
     assert rows.segment.shape == (4,)
     assert rows.segment[3] == 0
     np.testing.assert_array_equal(rows.action[3], ep.high_action[0])
     np.testing.assert_array_equal(rows.subgoal[3], ep.subgoal[0])
-    assert rows.reward[3] == -K and rows.discount[3] == 0 and rows.fixed[3]
+    assert hac.high_horizon == 3  # three segments of K ticks per episode
+    assert rows.reward[3] == -3 and rows.discount[3] == 0 and rows.fixed[3]
+
+
+def test_a_missed_subgoal_test_is_the_worst_value_the_higher_level_can_give(hac: HAC) -> None:
+    """HAC bounds the level's Q-values to [-H, 0]: targets clip there, so no ordinary row can
+    fall below the penalty and make a missed test look better than trying."""
+    assert hac.high.target_low == -hac.high_horizon
+    penalty = hac.high_rows(episode(hac)).reward[3]
+    assert penalty == hac.high.target_low
 
 
 def test_hindsight_goal_rows_relabel_only_hindsight_action_rows(hac: HAC) -> None:
@@ -81,7 +90,7 @@ def test_hindsight_goal_rows_relabel_only_hindsight_action_rows(hac: HAC) -> Non
     np.testing.assert_array_equal(b.goal[her], ep.ag[b.goal_t[her]])
     expected = hac.low_reward(ep.ag[end], b.goal)
     np.testing.assert_array_equal(b.reward[~penalty], expected[~penalty])
-    assert np.all(b.reward[penalty] == -K)
+    assert np.all(b.reward[penalty] == -hac.high_horizon)
 
 
 def test_segment_metrics_measure_against_the_right_points(hac: HAC) -> None:

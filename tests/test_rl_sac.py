@@ -108,6 +108,9 @@ def test_td_target_uses_the_per_sample_discount_and_the_reward_floor() -> None:
     assert torch.equal(y[:n:2], reward[:n:2].clamp(-3.0 / (1 - cfg.gamma), 0.0))  # no bootstrap
     assert agent.target_low == -3.0 / (1 - cfg.gamma)
     assert SACAgent(OBS, G, A, cfg, reward_low=None).target_low == -float("inf")
+    bounded = SACAgent(OBS, G, A, cfg, reward_low=-3.0, return_low=-0.5)  # a finite horizon's floor
+    yb = bounded._target_q(nx, reward, discount, torch.tensor(0.1))
+    assert bounded.target_low == -0.5 and yb.min() == -0.5 and yb.max() <= 0.0
 
 
 def test_actor_loss_sends_no_gradient_to_the_critic() -> None:

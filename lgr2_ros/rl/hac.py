@@ -9,7 +9,12 @@ For every segment the higher level stores
    in the episode and the sparse reward recomputed (HER at sample time, ``high_replay``);
 3. a subgoal-testing row, on the segments chosen for a test (probability
    ``subgoal_test_prob``, the lower level then acts without exploration noise) whose
-   subgoal was missed: the original action, reward -k and discount 0.
+   subgoal was missed: the original action, reward -H and discount 0.
+
+H is the higher level's horizon (its actions per episode) and its TD targets are clipped to
+[-H, 0], as HAC bounds each level's Q-values by that level's time limit: the penalty is then
+the worst value a subgoal can have. With the looser floor -1 / (1 - gamma) of the sparse
+reward, Q-values of ordinary rows sank below -H and a missed test looked better than trying.
 """
 
 from __future__ import annotations
@@ -32,7 +37,10 @@ class HAC(Hierarchical):
         return self.low_reward, "reached", self.cfg.relabel_k
 
     def high_reward_low(self) -> float | None:
-        return -float(self.k)
+        return -float(self.high_horizon)
+
+    def high_return_low(self) -> float | None:
+        return -float(self.high_horizon)
 
     def segment_reward(self, obs, reached, subgoal, goal, env_return) -> np.ndarray:
         return np.asarray(self.low_reward(reached, goal), np.float32)
@@ -52,7 +60,7 @@ class HAC(Hierarchical):
             action=np.concatenate([hindsight, ep.high_action[p]]),
             subgoal=np.concatenate([self.space.subgoal(hindsight, ep.ag[s], ep.obs[s]), ep.subgoal[s][p]]),
             reward=np.concatenate(
-                [self.low_reward(reached, ep.goal[s]), np.full(p.shape[0], -float(self.k))]
+                [self.low_reward(reached, ep.goal[s]), np.full(p.shape[0], -float(self.high_horizon))]
             ).astype(np.float32),
             discount=np.concatenate([np.ones(n), np.zeros(p.shape[0])]).astype(np.float32),
             fixed=np.concatenate([np.zeros(n, bool), np.ones(p.shape[0], bool)]),

@@ -397,6 +397,7 @@ class Hierarchical(Algorithm):
             self.space.action_low,
             self.space.action_high,
             self.high_reward_low(),
+            self.high_return_low(),
         )
         self.high_replay = HighReplay(
             self.low_replay.capacity,
@@ -427,6 +428,15 @@ class Hierarchical(Algorithm):
     @abstractmethod
     def high_reward_low(self) -> float | None:
         """The most negative reward of one higher-level step (for the TD-target clip)."""
+
+    def high_return_low(self) -> float | None:
+        """The higher level's TD-target floor, if tighter than high_reward_low / (1 - gamma)."""
+        return None
+
+    @property
+    def high_horizon(self) -> int:
+        """Higher-level actions per episode: the segments of k ticks in the episode's length."""
+        return -(-self.horizon // self.k)
 
     @abstractmethod
     def segment_reward(

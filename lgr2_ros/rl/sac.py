@@ -61,10 +61,12 @@ class SACAgent:
         action_low: np.ndarray | None = None,
         action_high: np.ndarray | None = None,
         reward_low: float | None = -1.0,
+        return_low: float | None = None,
     ) -> None:
         """``reward_low``: the most negative reward of one step (-1 for the sparse rewards, -k for
         k summed lower-level rewards); TD targets are clipped to [reward_low / (1 - gamma), 0]
-        with ``clip_target``, and None leaves them unclipped below."""
+        with ``clip_target``, and None leaves them unclipped below. ``return_low`` replaces that
+        floor where a finite horizon bounds the return more tightly (HAC's [-H, 0])."""
         self.cfg = cfg
         self.obs_dim, self.goal_dim, self.act_dim = obs_dim, goal_dim, act_dim
         low = np.full(act_dim, -1.0) if action_low is None else np.asarray(action_low, np.float64)
@@ -97,6 +99,8 @@ class SACAgent:
         self._online = critic_p
         self._target = list(self.critic_target.parameters())
         self.target_low = -float("inf") if reward_low is None else reward_low / (1.0 - cfg.gamma)
+        if return_low is not None:
+            self.target_low = float(return_low)
         self.updates = 0
         self._fused_losses = torch.compile(self._losses) if cfg.compile else self._losses
 
