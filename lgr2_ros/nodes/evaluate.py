@@ -198,13 +198,13 @@ class Evaluate(Lgr2Node):
 
     def wait_for_graph(self, timeout: float = 60.0) -> None:
         """Until the language and planner nodes listen to instructions (publishing earlier loses
-        them) and every topic the episode metrics read has a matched publisher here.
+        them) and every per-tick topic the episode metrics read has a matched publisher here.
 
         Seeing a node in the graph is not being matched to it: under load, DDS can match the
         controller to sim_bridge well before to us, and a short episode would then be scored
         and recorded without its commands.
         """
-        metric_topics = [names.STATUS, names.EE_POSE, names.GRIPPER_CMD]
+        metric_topics = [names.EE_POSE, names.GRIPPER_CMD]  # status: our own events suffice
         if self._needs_object:
             metric_topics.append(names.OBJECT_POSE)
         deadline = time.monotonic() + timeout
