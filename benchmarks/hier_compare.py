@@ -8,9 +8,10 @@ task and ``<results>/summary.csv`` (final and best success per run, mean subgoal
 and reward drift where the method has them). Budget: ``--steps`` environment steps per
 run; ``easy_maze`` is the learning test's maze (30 ticks, 64-wide nets) through
 ``hier_bench.train_loop``. ``--set KEY=VALUE`` overrides the config of every run: at the cpu
-preset's UTD 1 the two-level methods train ~70 steps/s alone on one core (20-35 when runs
-share the box); with ``--set utd=0.1`` (the paper's regime: 10 batches per episode) ~360, so
-a 300k-step maze run is ~15 min. Run slices with --algos/--tasks/--seeds (resumable) and
+preset's UTD 1 the two-level methods train ~70 steps/s alone on one core of an AMX Xeon (bf16
+matmuls; 20-35 when runs share the box); with ``--set utd=0.1`` (the paper's regime: 10 batches
+per episode) ~360 there, so a 300k-step maze run is ~15 min, and ~80-100 on an AVX-512 Xeon
+without bf16 units (fp32), ~1 h. Run slices with --algos/--tasks/--seeds (resumable) and
 ``--jobs`` processes; ``--report`` rebuilds the summary and figures from the runs (success and
 final goal distance vs steps per task, the HER ablation). ``--fresh N`` also evaluates every
 finished run's exported policy on N episodes seeded from 2,000,000 on (the trainer's evaluation
