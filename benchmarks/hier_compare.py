@@ -41,6 +41,8 @@ from lgr2_ros.rl.seeds import HELD_OUT_SEED
 METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
 TASKS = ("maze", "pick_place")
 DEMO_TASKS = ("pick_place", "bin", "kitchen")
+GOAL_SUCCESS = 0.8  # the issue's success goal for LGR2 on maze and pick_place
+FIRST_GOAL = f"first_step_success_ge_{GOAL_SUCCESS}"
 EASY = {"hidden": 64, "batch_size": 128, "warmup_steps": 300}
 
 
@@ -162,6 +164,12 @@ def fresh_success(run: Path, task: str, episodes: int) -> float:
     return cache[key]
 
 
+def first_step(rows: list[dict], success: list[float], level: float) -> str:
+    """The step of the first evaluation at or above ``level`` ("" if none): how soon, not just
+    whether, a method gets there, which is what separates methods that all end near 1.0."""
+    return next((r["step"] for r, v in zip(rows, success, strict=True) if v >= level), "")
+
+
 def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
     with path.open(newline="") as f:
         rows = list(csv.DictReader(f))
@@ -179,9 +187,8 @@ def summarise(path: Path, task: str, algo: str, seed: int) -> dict:
         "final_success": success[-1],
         "best_success": max(success),
         "final_distance": float(rows[-1]["eval/final_distance"]),
-        "first_step_success_ge_0.5": next(
-            (r["step"] for r, v in zip(rows, success, strict=True) if v >= 0.5), ""
-        ),
+        "first_step_success_ge_0.5": first_step(rows, success, 0.5),
+        FIRST_GOAL: first_step(rows, success, GOAL_SUCCESS),
         "steps_per_s": mean("steps_per_s"),
         "subgoal_distance": mean("train/subgoal_distance"),
         "hi_reward_drift": mean("train/hi_reward_drift"),
@@ -213,6 +220,9 @@ def by_method(summary: list[dict]) -> list[dict]:
                 "best_mean": best[0],
                 "best_std": best[1],
                 "final_per_seed": " / ".join(str(r["final_success"]) for r in rows),
+                "first_ge_goal_per_seed": " / ".join(
+                    f"{int(r[FIRST_GOAL]) // 1000}k" if r[FIRST_GOAL] else "never" for r in rows
+                ),
                 "final_distance_mean": dist[0],
                 "final_distance_std": dist[1],
                 "fresh_mean": fresh[0],
@@ -235,7 +245,8 @@ def print_tables(methods: list[dict], steps: int, fresh: int) -> None:
         print(
             f"\n{task}\n\n| method | seeds | success at {steps // 1000}k (mean ± std) | best evaluation | "
             f"final per seed | {fresh or 'no'} fresh episodes | final distance (m) | steps/s | "
-            "subgoal distance | reward drift |\n|---|---|---|---|---|---|---|---|---|---|"
+            f"subgoal distance | reward drift | first evaluation >= {GOAL_SUCCESS} |"
+            "\n|---|---|---|---|---|---|---|---|---|---|---|"
         )
         for m in (m for m in methods if m["task"] == task):
             fresh_cell = f"{m['fresh_mean']:.2f} ± {m['fresh_std']:.2f}" if m["fresh_mean"] != "" else ""
@@ -244,7 +255,8 @@ def print_tables(methods: list[dict], steps: int, fresh: int) -> None:
                 f"| `{m['algo']}` | {m['seeds']} | {m['final_mean']:.2f} ± {m['final_std']:.2f} | "
                 f"{m['best_mean']:.2f} ± {m['best_std']:.2f} | {m['final_per_seed']} | {fresh_cell} | "
                 f"{m['final_distance_mean']:.3f} | {cell(m['steps_per_s'], '.0f')} | "
-                f"{sub + ' m' if sub else ''} | {cell(m['hi_reward_drift'], '.3f')} |"
+                f"{sub + ' m' if sub else ''} | {cell(m['hi_reward_drift'], '.3f')} | "
+                f"{m['first_ge_goal_per_seed']} |"
             )
 
 
