@@ -13,6 +13,7 @@ from lgr2_ros.language.maze_route import Mazes
 from lgr2_ros.rl.config import make_config
 from lgr2_ros.rl.dac import DAC, with_absorbing
 from lgr2_ros.rl.evaluation import run_episode
+from lgr2_ros.rl.hac import HAC
 from lgr2_ros.rl.hier_bench import HIER_ALGORITHMS, easy_maze, register
 from lgr2_ros.rl.hierarchy import HierarchicalPolicy, SubgoalSpace
 from lgr2_ros.rl.lgr2 import LGR2
@@ -238,3 +239,27 @@ def test_lgr2_evaluate_loads_a_two_level_policy_in_a_fresh_process(tmp_path) -> 
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out["algorithm"] == "lgr2" and 0.0 <= out["success_rate"] <= 1.0
+
+
+def test_high_relabel_k_sets_the_higher_levels_hindsight_share_only() -> None:
+    env = make_env("maze")
+    rng = np.random.default_rng(0)
+    shares = {}
+    for algo_name, cls in (("lgr2", LGR2), ("hac", HAC)):
+        for high_k in (None, 1, 0):
+            extra = {"k": 5} if high_k is None else {"k": 5, "high_relabel_k": high_k}
+            cfg = make_config("cpu", {"hidden": 16, "layers": 2, "extra": extra})
+            algo = cls(env, "maze", cfg, 0)
+            algo.collect_episode(env, 0, random_actions=True)
+            high = algo.high_replay.sample(4000, rng)
+            low = algo.low_replay.sample(4000, rng)
+            shares[algo_name, high_k] = (np.mean(high.goal_t >= 0), np.mean(low.goal_t >= 0))
+    for algo_name in ("lgr2", "hac"):
+        for high_k, want in ((None, 0.8), (1, 0.5), (0, 0.0)):
+            high_share, low_share = shares[algo_name, high_k]
+            assert low_share == pytest.approx(0.8, abs=0.03)  # the lower level's HER is untouched
+            assert high_share == pytest.approx(want, abs=0.03)  # random actions: no subgoal-test rows
+    for bad in (-1, 1.5, True):
+        cfg = make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": 5, "high_relabel_k": bad}})
+        with pytest.raises(ValueError, match="high_relabel_k must be a whole number"):
+            LGR2(env, "maze", cfg, 0)

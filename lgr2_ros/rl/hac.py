@@ -34,7 +34,7 @@ class HAC(Hierarchical):
     uses_subgoal_tests: ClassVar[bool] = True
 
     def high_reward(self) -> tuple[RewardFn | None, str, int]:
-        return self.low_reward, "reached", self.cfg.relabel_k
+        return self.low_reward, "reached", self.high_relabel_k
 
     def high_reward_low(self) -> float | None:
         return -float(self.high_horizon)

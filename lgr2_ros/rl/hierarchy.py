@@ -64,7 +64,9 @@ class HierOptions:
     measurements (0: off). ``subgoal_radius``: None for subgoals anywhere in the box (the
     paper's), or r for offsets within [-r, r] of where the segment starts (``SubgoalSpace``).
     ``subgoal_reach`` (maze): None, or R to cut every subgoal to a straight move of at most R that
-    stops short of the walls (``SubgoalSpace``).
+    stops short of the walls (``SubgoalSpace``). ``high_relabel_k``: hindsight goals per real
+    one at the higher level of LGR2 and HAC (None: ``cfg.relabel_k``, as the lower level), so the
+    higher level's share of real final goals can be raised without touching the lower level's HER.
     """
 
     k: int
@@ -74,6 +76,7 @@ class HierOptions:
     drift_every: int = 25
     subgoal_radius: float | None = None
     subgoal_reach: float | None = None
+    high_relabel_k: int | None = None
 
     PASSTHROUGH: ClassVar[tuple[str, ...]] = ("reward_params",)
 
@@ -90,6 +93,9 @@ class HierOptions:
             raise ValueError(f"k={opts.k} must lie in 1..{horizon_steps} (the episode length)")
         if opts.rphi_on not in SCORE_ON:
             raise ValueError(f"rphi_on must be one of {SCORE_ON}, got {opts.rphi_on!r}")
+        hk = opts.high_relabel_k
+        if hk is not None and (isinstance(hk, bool) or not isinstance(hk, int) or hk < 0):
+            raise ValueError(f"high_relabel_k must be a whole number >= 0, got {hk!r}")
         return opts
 
 
@@ -432,6 +438,11 @@ class Hierarchical(Algorithm):
     def high_return_low(self) -> float | None:
         """The higher level's TD-target floor, if tighter than high_reward_low / (1 - gamma)."""
         return None
+
+    @property
+    def high_relabel_k(self) -> int:
+        """Hindsight goals per real one for the higher level (``HierOptions.high_relabel_k``)."""
+        return self.cfg.relabel_k if self.opts.high_relabel_k is None else self.opts.high_relabel_k
 
     @property
     def high_horizon(self) -> int:

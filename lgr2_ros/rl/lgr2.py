@@ -31,7 +31,7 @@ class LGR2(Hierarchical):
         super().__init__(env, task, cfg, seed)
 
     def high_reward(self) -> tuple[RewardFn | None, str, int]:
-        return self.r_phi, self.opts.rphi_on, self.cfg.relabel_k if self.hindsight else 0
+        return self.r_phi, self.opts.rphi_on, self.high_relabel_k if self.hindsight else 0
 
     def high_reward_low(self) -> float | None:
         return reward_floor(self.reward_params)
