@@ -18,6 +18,7 @@ from lgr2_ros.rl.hier_bench import HIER_ALGORITHMS, easy_maze, register
 from lgr2_ros.rl.hierarchy import HierarchicalPolicy, SubgoalSpace
 from lgr2_ros.rl.lgr2 import LGR2
 from lgr2_ros.rl.policy_io import load_policy
+from lgr2_ros.rl.replay import FinalGoalReplay
 from lgr2_ros.rl.tasks import horizon, make_env
 from lgr2_ros.rl.trainer import Trainer
 
@@ -192,9 +193,10 @@ def test_dac_discriminator_learns_to_separate_expert_from_random() -> None:
     )
 
 
-def test_resume_continues_bit_for_bit(tmp_path) -> None:
+@pytest.mark.parametrize("extra", [{"drift_every": 2}, {"drift_every": 2, "low_final_goal_p": 0.3}])
+def test_resume_continues_bit_for_bit(extra: dict, tmp_path) -> None:
     """A run stopped at a checkpoint and extended equals the straight run (replays, RNGs, drift probe)."""
-    cfg = tiny("reach", extra={"drift_every": 2})
+    cfg = tiny("reach", extra=extra)
 
     def run(out, total: int) -> Trainer:
         trainer = Trainer("reach", "lgr2", 0, cfg_with(cfg, total), out, progress=False, tensorboard=False)
@@ -263,3 +265,19 @@ def test_high_relabel_k_sets_the_higher_levels_hindsight_share_only() -> None:
         cfg = make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": 5, "high_relabel_k": bad}})
         with pytest.raises(ValueError, match="high_relabel_k must be a whole number"):
             LGR2(env, "maze", cfg, 0)
+
+
+def test_low_final_goal_p_trains_the_lower_level_on_g_star_too() -> None:
+    env = make_env("maze")
+    cfg = make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": 5, "low_final_goal_p": 0.3}})
+    algo = LGR2(env, "maze", cfg, 0)
+    algo.collect_episode(env, 4, random_actions=True)
+    algo.collect_episode(env, 5, random_actions=True)
+    b = algo.low_replay.sample(4000, np.random.default_rng(0))
+    final = b.goal_t == FinalGoalReplay.FINAL
+    assert final.mean() == pytest.approx(0.3, abs=0.03)
+    g_star = np.stack([make_env("maze").reset(seed=s)[0]["desired_goal"] for s in (4, 5)])
+    np.testing.assert_allclose(b.goal[final], g_star[b.episode[final]])
+    assert not np.allclose(b.goal[~final], g_star[b.episode[~final]])  # subgoals and hindsight goals
+    with pytest.raises(ValueError, match="low_final_goal_p must lie in"):
+        LGR2(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"low_final_goal_p": 1.0}}), 0)

@@ -1,11 +1,11 @@
-"""HER relabeling: future goals come only from later in the same episode; rewards are recomputed."""
+"""HER relabeling: future goals come from later in the same episode, rewards are recomputed; final goals."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lgr2_ros.rl.replay import EpisodeReplay
+from lgr2_ros.rl.replay import EpisodeReplay, FinalGoalReplay
 
 H, OBS, G, A = 10, 5, 3, 2
 
@@ -86,3 +86,34 @@ def test_bad_episode_shapes_are_rejected(buffer: EpisodeReplay) -> None:
     with pytest.raises(ValueError):
         long = tagged_episode(0, H + 1)
         buffer.add_episode(*long)
+
+
+def test_final_goal_replay_mixes_in_the_stored_final_goal() -> None:
+    buf = FinalGoalReplay(6 * H, H, OBS, G, A, reward_fn, relabel_k=4, final_p=0.25)
+    for ep in range(9):
+        obs, ag, goal, action = tagged_episode(ep, H if ep % 3 else H - 3)
+        final = np.tile(np.array([[7.0, float(ep), 7.0]], np.float32), (action.shape[0], 1))
+        buf.add_episode(obs, ag, goal, action, final_goal=final)
+    b = buf.sample(20_000, np.random.default_rng(0))
+    stored_ep = buf.ag[b.episode, 0, 0]
+    final = b.goal_t == FinalGoalReplay.FINAL
+    assert final.mean() == pytest.approx(0.25, abs=0.01)
+    assert np.all(
+        b.goal[final] == np.stack([np.full(final.sum(), 7.0), stored_ep[final], np.full(final.sum(), 7.0)], 1)
+    )
+    her = b.goal_t >= 0  # the rest: HER at 0.8, the subgoal otherwise, as EpisodeReplay
+    assert her.mean() == pytest.approx(0.75 * 0.8, abs=0.015)
+    assert np.all(b.goal[her, 1] == b.goal_t[her]) and np.all(b.goal[~her & ~final, 0] == -1.0)
+    np.testing.assert_array_equal(b.reward, reward_fn(buf.ag[b.episode, b.t + 1], b.goal))
+    again = FinalGoalReplay(6 * H, H, OBS, G, A, reward_fn, relabel_k=4, final_p=0.25)
+    again.load_state_dict(buf.state_dict())
+    c = again.sample(512, np.random.default_rng(3))
+    np.testing.assert_array_equal(c.goal, buf.sample(512, np.random.default_rng(3)).goal)
+    plain = EpisodeReplay(6 * H, H, OBS, G, A, reward_fn)
+    plain.add_episode(*tagged_episode(0))
+    with pytest.raises(ValueError, match="no final goals"):
+        again.load_state_dict(plain.state_dict())
+    with pytest.raises(ValueError, match="must have the goal's shape"):
+        buf.add_episode(*tagged_episode(0), final_goal=np.zeros((H - 1, G), np.float32))
+    with pytest.raises(ValueError, match="final_p must lie in"):
+        FinalGoalReplay(6 * H, H, OBS, G, A, reward_fn, final_p=1.0)

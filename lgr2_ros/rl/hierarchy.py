@@ -44,7 +44,7 @@ from lgr2_ros.rl.demos import (
     demonstration_weights,
 )
 from lgr2_ros.rl.high_replay import SCORE_ON, HighReplay, HighRows
-from lgr2_ros.rl.replay import EpisodeReplay, RewardFn, env_reward_fn
+from lgr2_ros.rl.replay import EpisodeReplay, FinalGoalReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.rollout import Episode
 from lgr2_ros.rl.sac import METRICS, SACAgent
 from lgr2_ros.rl.tasks import horizon
@@ -67,6 +67,9 @@ class HierOptions:
     stops short of the walls (``SubgoalSpace``). ``high_relabel_k``: hindsight goals per real
     one at the higher level of LGR2 and HAC (None: ``cfg.relabel_k``, as the lower level), so the
     higher level's share of real final goals can be raised without touching the lower level's HER.
+    ``low_final_goal_p``: share of lower-level samples conditioned on the episode's final goal g*
+    instead of the subgoal (0: none, the paper's), so the lower level learns far goals whatever
+    the higher level asks (``FinalGoalReplay``).
     """
 
     k: int
@@ -77,6 +80,7 @@ class HierOptions:
     subgoal_radius: float | None = None
     subgoal_reach: float | None = None
     high_relabel_k: int | None = None
+    low_final_goal_p: float = 0.0
 
     PASSTHROUGH: ClassVar[tuple[str, ...]] = ("reward_params",)
 
@@ -96,6 +100,8 @@ class HierOptions:
         hk = opts.high_relabel_k
         if hk is not None and (isinstance(hk, bool) or not isinstance(hk, int) or hk < 0):
             raise ValueError(f"high_relabel_k must be a whole number >= 0, got {hk!r}")
+        if not 0.0 <= opts.low_final_goal_p < 1.0:
+            raise ValueError(f"low_final_goal_p must lie in [0, 1), got {opts.low_final_goal_p}")
         return opts
 
 
@@ -385,15 +391,11 @@ class Hierarchical(Algorithm):
         self.rng = np.random.default_rng(seed)
         self.low_reward = env_reward_fn(env)
         self.low = SACAgent(self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high)
-        self.low_replay = EpisodeReplay(
-            cfg.buffer_size,
-            self.horizon,
-            self.obs_dim,
-            self.goal_dim,
-            self.act_dim,
-            self.low_reward,
-            cfg.relabel_k,
-        )
+        low_args = (cfg.buffer_size, self.horizon, self.obs_dim, self.goal_dim, self.act_dim, self.low_reward)
+        if self.opts.low_final_goal_p > 0:
+            self.low_replay = FinalGoalReplay(*low_args, cfg.relabel_k, self.opts.low_final_goal_p)
+        else:
+            self.low_replay = EpisodeReplay(*low_args, cfg.relabel_k)
         n_free = int(self.space.free.sum())
         self.high = SACAgent(
             self.obs_dim,
@@ -560,8 +562,13 @@ class Hierarchical(Algorithm):
         ep, states = self.run_episode(env, seed, random_actions, snapshot=record)
         if record:
             self.probe.record(seed, states, ep)
-        self.low_replay.add_episode(ep.obs, ep.ag, ep.subgoal, ep.action)
-        self.low.update_normalizers(ep.obs, np.concatenate([ep.subgoal, ep.ag]))
+        final = isinstance(self.low_replay, FinalGoalReplay)  # the lower level also trains on g*
+        self.low_replay.add_episode(
+            ep.obs, ep.ag, ep.subgoal, ep.action, **({"final_goal": ep.goal} if final else {})
+        )
+        self.low.update_normalizers(
+            ep.obs, np.concatenate([ep.subgoal, ep.ag, *([ep.goal] if final else [])])
+        )
         self.high_replay.add_episode(ep.ag, self.high_rows(ep))
         self.high.update_normalizers(ep.obs[ep.starts], np.concatenate([ep.goal, ep.ag]))
         stats = {

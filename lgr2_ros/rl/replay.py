@@ -35,7 +35,8 @@ class Batch:
     action: np.ndarray
     reward: np.ndarray
     next_obs: np.ndarray
-    # Episode index, time index and the index of the achieved goal used (t+1..T when relabeled, -1 if not);
+    # Episode index, time index and the index of the achieved goal used (t+1..T when relabeled, -1 if not,
+    # -2 for FinalGoalReplay's final goals);
     # kept so tests and diagnostics can check where each relabeled goal came from.
     episode: np.ndarray
     t: np.ndarray
@@ -96,14 +97,7 @@ class EpisodeReplay:
     def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
         if self.size == 0:
             raise RuntimeError("sampling from an empty replay buffer")
-        ep = rng.integers(0, self.size, batch_size)
-        length = self.length[ep]
-        t = (rng.random(batch_size) * length).astype(np.int64)
-        goal = self.goal[ep, t].copy()
-        her = rng.random(batch_size) < self.future_p
-        # A future achieved goal: index in t+1 .. L (ag[t+1] is the state reached by this action).
-        future = t + 1 + (rng.random(batch_size) * (length - t)).astype(np.int64)
-        goal[her] = self.ag[ep[her], future[her]]
+        ep, t, goal, goal_t = self._goals(batch_size, rng)
         next_ag = self.ag[ep, t + 1]
         obs = self.obs[ep, t]
         reward = np.asarray(self.reward_fn(next_ag, goal, obs=obs), np.float32)
@@ -115,8 +109,20 @@ class EpisodeReplay:
             next_obs=self.obs[ep, t + 1],
             episode=ep,
             t=t,
-            goal_t=np.where(her, future, -1),
+            goal_t=goal_t,
         )
+
+    def _goals(self, batch_size: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+        """(episode, t, goal, goal_t) of a batch: the stored goal, or a future achieved one (HER)."""
+        ep = rng.integers(0, self.size, batch_size)
+        length = self.length[ep]
+        t = (rng.random(batch_size) * length).astype(np.int64)
+        goal = self.goal[ep, t].copy()
+        her = rng.random(batch_size) < self.future_p
+        # A future achieved goal: index in t+1 .. L (ag[t+1] is the state reached by this action).
+        future = t + 1 + (rng.random(batch_size) * (length - t)).astype(np.int64)
+        goal[her] = self.ag[ep[her], future[her]]
+        return ep, t, goal, np.where(her, future, -1)
 
     def state_dict(self) -> dict:
         n = self.size
@@ -138,3 +144,56 @@ class EpisodeReplay:
         for name in ("obs", "ag", "goal", "action", "length"):
             getattr(self, name)[:n] = state[name]
         self.size, self.next, self.episodes_added = n, int(state["next"]), int(state["episodes_added"])
+
+
+class FinalGoalReplay(EpisodeReplay):
+    """A lower-level replay that also keeps the final goal g* of every tick.
+
+    A share ``final_p`` of each batch is conditioned on g* (goal_t -2) in place of the subgoal
+    or its hindsight goal, so the lower level keeps training on far goals even while the higher
+    level asks for short hops (the lower level is goal-conditioned, so any goal is valid data).
+    """
+
+    FINAL = -2  # goal_t of a sample conditioned on g*
+
+    def __init__(
+        self,
+        capacity_transitions: int,
+        horizon: int,
+        obs_dim: int,
+        goal_dim: int,
+        act_dim: int,
+        reward_fn: RewardFn,
+        relabel_k: int = 4,
+        final_p: float = 0.2,
+    ) -> None:
+        if not 0.0 < final_p < 1.0:
+            raise ValueError(f"final_p must lie in (0, 1), got {final_p}")
+        super().__init__(capacity_transitions, horizon, obs_dim, goal_dim, act_dim, reward_fn, relabel_k)
+        self.final_p = final_p
+        self.final_goal = np.zeros_like(self.goal)
+
+    def add_episode(
+        self, obs: np.ndarray, ag: np.ndarray, goal: np.ndarray, action: np.ndarray, final_goal: np.ndarray
+    ) -> None:
+        """As ``EpisodeReplay.add_episode``, plus ``final_goal``: g* at each of the L ticks."""
+        if final_goal.shape != goal.shape:
+            raise ValueError(f"final_goal {final_goal.shape} must have the goal's shape {goal.shape}")
+        i = self.next
+        super().add_episode(obs, ag, goal, action)
+        self.final_goal[i, : action.shape[0]] = final_goal
+
+    def _goals(self, batch_size: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+        ep, t, goal, goal_t = super()._goals(batch_size, rng)
+        final = rng.random(batch_size) < self.final_p
+        goal[final] = self.final_goal[ep[final], t[final]]
+        return ep, t, goal, np.where(final, self.FINAL, goal_t)
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "final_goal": self.final_goal[: self.size].copy()}
+
+    def load_state_dict(self, state: dict) -> None:
+        if "final_goal" not in state:
+            raise ValueError("replay checkpoint has no final goals: it was saved without low_final_goal_p")
+        super().load_state_dict(state)
+        self.final_goal[: self.size] = state["final_goal"]
