@@ -393,7 +393,7 @@ class Hierarchical(Algorithm):
         self.low = SACAgent(self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high)
         low_args = (cfg.buffer_size, self.horizon, self.obs_dim, self.goal_dim, self.act_dim, self.low_reward)
         if self.opts.low_final_goal_p > 0:
-            self.low_replay = FinalGoalReplay(*low_args, cfg.relabel_k, self.opts.low_final_goal_p)
+            self.low_replay = FinalGoalReplay(*low_args, cfg.relabel_k, final_p=self.opts.low_final_goal_p)
         else:
             self.low_replay = EpisodeReplay(*low_args, cfg.relabel_k)
         n_free = int(self.space.free.sum())

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -156,20 +157,11 @@ class FinalGoalReplay(EpisodeReplay):
 
     FINAL = -2  # goal_t of a sample conditioned on g*
 
-    def __init__(
-        self,
-        capacity_transitions: int,
-        horizon: int,
-        obs_dim: int,
-        goal_dim: int,
-        act_dim: int,
-        reward_fn: RewardFn,
-        relabel_k: int = 4,
-        final_p: float = 0.2,
-    ) -> None:
+    def __init__(self, *args: Any, final_p: float, **kwargs: Any) -> None:
+        """``args``/``kwargs`` as ``EpisodeReplay``; ``final_p`` in (0, 1)."""
         if not 0.0 < final_p < 1.0:
             raise ValueError(f"final_p must lie in (0, 1), got {final_p}")
-        super().__init__(capacity_transitions, horizon, obs_dim, goal_dim, act_dim, reward_fn, relabel_k)
+        super().__init__(*args, **kwargs)
         self.final_p = final_p
         self.final_goal = np.zeros_like(self.goal)
 
