@@ -562,13 +562,13 @@ class Hierarchical(Algorithm):
         ep, states = self.run_episode(env, seed, random_actions, snapshot=record)
         if record:
             self.probe.record(seed, states, ep)
-        final = isinstance(self.low_replay, FinalGoalReplay)  # the lower level also trains on g*
-        self.low_replay.add_episode(
-            ep.obs, ep.ag, ep.subgoal, ep.action, **({"final_goal": ep.goal} if final else {})
-        )
-        self.low.update_normalizers(
-            ep.obs, np.concatenate([ep.subgoal, ep.ag, *([ep.goal] if final else [])])
-        )
+        goals = [ep.subgoal, ep.ag]
+        if isinstance(self.low_replay, FinalGoalReplay):  # the lower level also trains on g*
+            self.low_replay.add_episode(ep.obs, ep.ag, ep.subgoal, ep.action, final_goal=ep.goal)
+            goals.append(ep.goal)
+        else:
+            self.low_replay.add_episode(ep.obs, ep.ag, ep.subgoal, ep.action)
+        self.low.update_normalizers(ep.obs, np.concatenate(goals))
         self.high_replay.add_episode(ep.ag, self.high_rows(ep))
         self.high.update_normalizers(ep.obs[ep.starts], np.concatenate([ep.goal, ep.ag]))
         stats = {
