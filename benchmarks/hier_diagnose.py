@@ -6,7 +6,10 @@ subgoal is from the final goal g* (near 0: the higher level only passes g* on, a
 hierarchy is a flat goal-conditioned policy in disguise), how far it asks the lower level to
 go, and how often the lower level gets there (within the task's eps), by requested distance.
 On the maze it also splits the successes by whether the straight line from start to goal
-crosses a wall (any maze policy, flat ones too: they get only this part).
+crosses a wall (any maze policy, flat ones too: they get only this part), and each
+distance bin of asked hops by whether the straight line from the segment's start to its
+subgoal crosses one: a far hop that fails only through walls is infeasible in k ticks, not
+a weak lower level.
 
     .venv/bin/python benchmarks/hier_diagnose.py runs/compare_u01/maze/lgr2/seed0/policy --task maze
 """
@@ -21,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from lgr2_ros.language.maze_route import Mazes
 from lgr2_ros.rl import hierarchy, policy_io
 from lgr2_ros.rl.evaluation import run_episode
 from lgr2_ros.rl.seeds import EVAL_SEED
@@ -29,17 +33,16 @@ from lgr2_ros.rl.tasks import make_env
 BINS = (0.0, 0.05, 0.1, 0.2, 0.4, np.inf)
 
 
-def line_of_sight(env, obs: dict) -> bool:
-    """Whether the straight start-goal segment of a maze episode crosses no wall cell."""
-    layout = env.unwrapped.layout
-    a, b = obs["achieved_goal"][:2], obs["desired_goal"][:2]
-    points = a + np.linspace(0.0, 1.0, 200)[:, None] * (b - a)
-    return not any(layout.is_wall(*layout.cell_of(x, y)) for x, y in points)
+def line_of_sight(obs: dict, a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether the straight segment a -> b crosses no wall cell of this maze episode's layout."""
+    mazes = Mazes.from_obs(obs["observation"])
+    return bool(mazes.line_of_sight(a[None], b[None])[0])
 
 
-def run_segments(env, policy: hierarchy.HierarchicalPolicy, obs: dict, rows: dict) -> bool:
-    """Play one episode from ``obs``; per segment append the asked hop, the miss and the
-    subgoal's distance from g* to ``rows``; True on success."""
+def run_segments(env, policy: hierarchy.HierarchicalPolicy, obs: dict, rows: dict, maze: bool) -> bool:
+    """Play one episode from ``obs``; per segment append the asked hop, the miss, the
+    subgoal's distance from g* and (maze) whether the hop is in line of sight to ``rows``;
+    True on success."""
     policy.reset()
     done, t, info = False, 0, {}
     while not done:
@@ -47,6 +50,8 @@ def run_segments(env, policy: hierarchy.HierarchicalPolicy, obs: dict, rows: dic
             subgoal, start = policy.subgoal(obs), obs["achieved_goal"].copy()
             rows["asked"].append(np.linalg.norm(subgoal - start))
             rows["to_goal"].append(np.linalg.norm(subgoal - obs["desired_goal"]))
+            if maze:
+                rows["clear"].append(line_of_sight(obs, start, subgoal))
         obs, _, terminated, truncated, info = env.step(policy.low(obs["observation"], subgoal))
         t += 1
         done = terminated or truncated
@@ -55,19 +60,29 @@ def run_segments(env, policy: hierarchy.HierarchicalPolicy, obs: dict, rows: dic
     return float(info.get("is_success", 0.0)) > 0
 
 
+def sight_split(m: np.ndarray, clear: np.ndarray, reached: np.ndarray) -> dict:
+    """Segments of mask ``m`` in and out of line of sight, and the reached fraction of each."""
+    out = {}
+    for name, part in (("line_of_sight", m & clear), ("through_walls", m & ~clear)):
+        out[f"segments_{name}"] = int(part.sum())
+        out[f"reached_fraction_{name}"] = round(float(reached[part].mean()), 3) if part.any() else None
+    return out
+
+
 def diagnose(folder: Path, task: str, episodes: int) -> dict:
     env = make_env(task)
     policy = policy_io.load_policy(folder, env=env, task=task)
     two_level = isinstance(policy, hierarchy.HierarchicalPolicy)
     eps = float(env.unwrapped.distance_threshold)
-    rows: dict[str, list[float]] = {"asked": [], "missed": [], "to_goal": []}
+    maze = task == "maze"
+    rows: dict[str, list] = {"asked": [], "missed": [], "to_goal": [], "clear": []}
     clear, solved = [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=EVAL_SEED + i)
-        if task == "maze":
-            clear.append(line_of_sight(env, obs))
+        if maze:
+            clear.append(line_of_sight(obs, obs["achieved_goal"], obs["desired_goal"]))
         if two_level:
-            solved.append(run_segments(env, policy, obs, rows))
+            solved.append(run_segments(env, policy, obs, rows, maze))
         else:
             solved.append(run_episode(env, policy, EVAL_SEED + i)["success"] > 0)
     out: dict = {"policy": str(folder), "task": task, "episodes": episodes}
@@ -83,18 +98,22 @@ def diagnose(folder: Path, task: str, episodes: int) -> dict:
     if not two_level:
         return out
     asked, missed, to_goal = (np.asarray(rows[k]) for k in ("asked", "missed", "to_goal"))
+    hop_clear = np.asarray(rows["clear"], dtype=bool)
     by_distance = []
     for lo, hi in itertools.pairwise(BINS):
         m = (asked >= lo) & (asked < hi)
         if m.any():
-            by_distance.append(
-                {
-                    "asked_m": [lo, None if np.isinf(hi) else hi],
-                    "segments": int(m.sum()),
-                    "reached_fraction": round(float(np.mean(missed[m] <= eps)), 3),
-                    "mean_miss_m": round(float(missed[m].mean()), 4),
-                }
-            )
+            row = {
+                "asked_m": [lo, None if np.isinf(hi) else hi],
+                "segments": int(m.sum()),
+                "reached_fraction": round(float(np.mean(missed[m] <= eps)), 3),
+                "mean_miss_m": round(float(missed[m].mean()), 4),
+            }
+            if maze:
+                row |= sight_split(m, hop_clear, missed <= eps)
+            by_distance.append(row)
+    if maze:
+        out["hops_through_walls_fraction"] = round(float(np.mean(~hop_clear)), 3)
     return out | {
         "segments": int(asked.size),
         "eps_m": eps,
