@@ -141,6 +141,25 @@ def test_updates_fit_a_fixed_batch(mode: str, bf16: bool) -> None:
     assert agent.updates == 151
 
 
+def test_q_value_ranks_actions_in_env_units() -> None:
+    # a one-step bandit in an action box of [0, 4]: reward 0 where the first coordinate is above 2,
+    # -1 elsewhere; gamma 0, so Q is the reward. Read as unit actions, a = 1 would lie in the
+    # rewarded half: only the env-to-unit mapping ranks a = 3 above it
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    agent = SACAgent(OBS, G, A, small_cfg(gamma=0.0), np.zeros(A), np.full(A, 4.0))
+    n = 256
+    act = rng.uniform(0.0, 4.0, (n, A)).astype(np.float32)
+    reward = -(act[:, 0] <= 2.0).astype(np.float32)
+    obs, goal = np.zeros((n, OBS), np.float32), np.zeros((n, G), np.float32)
+    b = Batch(obs, goal, act, reward, obs, np.zeros(n, int), np.zeros(n, int), np.zeros(n, int))
+    for _ in range(300):
+        agent.update(b)
+    q = agent.q_value(obs[:2], goal[:2], np.array([[3.0, 3.0], [1.0, 1.0]]))
+    assert q.shape == (2,)
+    assert q[0] > -0.25 and q[1] < -0.75
+
+
 def test_bc_term_with_q_filter_is_reported() -> None:
     torch.manual_seed(0)
     agent = SACAgent(OBS, G, A, small_cfg(bc_weight=1.0))

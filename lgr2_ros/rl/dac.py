@@ -183,10 +183,7 @@ class DAC(Algorithm):
         a = self.agent
         obs = a.obs_norm.normalize(torch.from_numpy(b.obs).clamp(-self.cfg.clip_obs, self.cfg.clip_obs))
         goal = a.goal_norm.normalize(torch.from_numpy(b.goal).clamp(-self.cfg.clip_obs, self.cfg.clip_obs))
-        act = (torch.from_numpy(b.action).double() - torch.from_numpy(a.action_bias)) / torch.from_numpy(
-            a.action_scale
-        )
-        return torch.cat([obs, goal, act.float()], dim=-1)
+        return torch.cat([obs, goal, a.unit_action(b.action)], dim=-1)
 
     def discriminator_step(self, policy: Batch, expert: Batch) -> torch.Tensor:
         xp, xe = self._disc_inputs(policy), self._disc_inputs(expert)

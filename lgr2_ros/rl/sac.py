@@ -128,6 +128,21 @@ class SACAgent:
         a = self.actor.deterministic(x) if deterministic else self.actor.sample(x)
         return a.double().numpy() * self.action_scale + self.action_bias
 
+    def unit_action(self, action: np.ndarray) -> torch.Tensor:
+        """Actions in env units (as replay stores them) -> the networks' [-1, 1], float32."""
+        unit = (np.asarray(action, np.float64) - self.action_bias) / self.action_scale
+        return torch.from_numpy(unit.astype(np.float32))
+
+    @torch.inference_mode()
+    def q_value(self, obs: np.ndarray, goal: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """(N,) the critic's estimate (min over the ensemble) for actions (N, act_dim) in env units:
+        what the learner believes an action is worth, to tell a critic that cannot rank actions
+        from an actor that does not follow it."""
+        x = self._inputs(
+            torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(goal, dtype=torch.float32)
+        )
+        return self.critic(x, self.unit_action(action)).min(0).values.double().numpy()
+
     # ---- update -----------------------------------------------------------------------------------
     def _tensors(self, batch: Batch, demo: Batch | None):
         parts = [batch] if demo is None else [batch, demo]
@@ -135,13 +150,10 @@ class SACAgent:
         def cat(name: str) -> torch.Tensor:
             return torch.from_numpy(np.concatenate([getattr(p, name) for p in parts]))
 
-        # actions are stored in env units; the networks work in [-1, 1]
-        act = (cat("action").double() - torch.from_numpy(self.action_bias)) / torch.from_numpy(
-            self.action_scale
-        )
+        act = self.unit_action(np.concatenate([p.action for p in parts]))
         ones = [np.ones(p.reward.shape[0], np.float32) if p.discount is None else p.discount for p in parts]
         discount = self.cfg.gamma * torch.from_numpy(np.concatenate(ones).astype(np.float32))
-        return cat("obs"), cat("goal"), act.float(), cat("reward"), cat("next_obs"), discount
+        return cat("obs"), cat("goal"), act, cat("reward"), cat("next_obs"), discount
 
     def _target_q(
         self, nx: torch.Tensor, reward: torch.Tensor, discount: torch.Tensor, alpha: torch.Tensor

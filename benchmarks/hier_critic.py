@@ -1,0 +1,85 @@
+"""What a two-level run's higher-level critic believes at the start of each evaluation episode.
+
+For every run folder (``runs/<...>/<task>/<algo>/seed<N>``, read from its checkpoint) it
+scores three subgoals at the first state of the trainer's seeded evaluation episodes: the
+higher level's own deterministic ask, g* itself, and the gripper's current position
+("stay"). A critic that ranks g* well above "stay" where g* can be reached in one segment,
+yet an actor that asks something else, is an actor problem; near-equal values for all three
+say the critic cannot rank subgoals at all, so the actor has no gradient to follow. On the
+maze the episodes are split by whether g* is in a straight line of sight of the start.
+
+    .venv/bin/python benchmarks/hier_critic.py "runs/reach_wall/maze/lgr2+subgoal_reach=2.0/seed0"
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from lgr2_ros.language.maze_route import Mazes
+from lgr2_ros.rl.algorithm import algorithm_class
+from lgr2_ros.rl.config import load_config
+from lgr2_ros.rl.hierarchy import Hierarchical
+from lgr2_ros.rl.seeds import EVAL_SEED
+from lgr2_ros.rl.tasks import make_env
+from lgr2_ros.rl.trainer import CHECKPOINT
+
+
+def load_run(run: Path) -> tuple[Hierarchical, str]:
+    """The run's two-level learner as its last checkpoint left it, and its task."""
+    ckpt = torch.load(run / CHECKPOINT, map_location="cpu", weights_only=False)
+    env = make_env(ckpt["task"])
+    learner = algorithm_class(ckpt["algo"])(env, ckpt["task"], load_config(run / "config.yaml"), ckpt["seed"])
+    if not isinstance(learner, Hierarchical):
+        raise SystemExit(f"{run}: {ckpt['algo']} has no higher level to probe")
+    learner.load_state_dict(ckpt["state"])
+    return learner, ckpt["task"]
+
+
+def probe(run: Path, episodes: int) -> dict:
+    learner, task = load_run(run)
+    env, high, space = make_env(task), learner.high, learner.space
+    starts = [env.reset(seed=EVAL_SEED + i)[0] for i in range(episodes)]
+    obs = np.stack([s["observation"] for s in starts])
+    goal = np.stack([s["desired_goal"] for s in starts])
+    ag = np.stack([s["achieved_goal"] for s in starts])
+    asks = {
+        "own": high.act(obs, goal, deterministic=True),
+        "goal": space.action(goal, ag),
+        "stay": space.action(ag, ag),
+    }
+    q = {name: high.q_value(obs, goal, a) for name, a in asks.items()}
+    groups = {"all": np.ones(episodes, bool)}
+    if task == "maze":
+        clear = Mazes.from_obs(obs).line_of_sight(ag, goal)
+        groups |= {"line_of_sight": clear, "walls_in_the_way": ~clear}
+    out: dict = {"run": str(run), "task": task, "high_updates": high.updates, "episodes": episodes}
+    out["alpha"] = round(float(high.log_alpha.detach().exp()), 4)
+    for name, m in groups.items():
+        if m.any():
+            out[name] = {"episodes": int(m.sum())} | {
+                f"q_{a}": round(float(v[m].mean()), 3) for a, v in q.items()
+            }
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("run", nargs="+", type=Path, help="run folders holding checkpoint.pt and config.yaml")
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--out", type=Path, default=None, help="also write the JSON lines here")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    lines = [json.dumps(probe(r, args.episodes)) for r in args.run]
+    print("\n".join(lines))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
