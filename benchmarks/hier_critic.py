@@ -14,11 +14,11 @@ maze the episodes are split by whether g* is in a straight line of sight of the 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 import torch
+from hier_diagnose import emit
 
 from lgr2_ros.language.maze_route import Mazes
 from lgr2_ros.rl.algorithm import algorithm_class
@@ -74,11 +74,7 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=None, help="also write the JSON lines here")
     args = p.parse_args()
     torch.set_num_threads(1)
-    lines = [json.dumps(probe(r, args.episodes)) for r in args.run]
-    print("\n".join(lines))
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text("\n".join(lines) + "\n")
+    emit([probe(r, args.episodes) for r in args.run], args.out)
 
 
 if __name__ == "__main__":

@@ -125,6 +125,15 @@ def diagnose(folder: Path, task: str, episodes: int) -> dict:
     }
 
 
+def emit(records: list[dict], out: Path | None) -> None:
+    """Print one JSON line per record and, with ``out``, write the same lines there."""
+    lines = "\n".join(json.dumps(r) for r in records)
+    print(lines)
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(lines + "\n")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("policy", nargs="+", type=Path, help="exported policy folders")
@@ -133,11 +142,7 @@ def main() -> None:
     p.add_argument("--out", type=Path, default=None, help="also write the JSON lines here")
     args = p.parse_args()
     torch.set_num_threads(1)
-    lines = [json.dumps(diagnose(f, args.task, args.episodes)) for f in args.policy]
-    print("\n".join(lines))
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text("\n".join(lines) + "\n")
+    emit([diagnose(f, args.task, args.episodes) for f in args.policy], args.out)
 
 
 if __name__ == "__main__":
