@@ -5,7 +5,7 @@ scores three subgoals at the first state of the trainer's seeded evaluation epis
 higher level's own deterministic ask, g* itself, and the gripper's current position
 ("stay"). A critic that ranks g* well above "stay" where g* can be reached in one segment,
 yet an actor that asks something else, is an actor problem; near-equal values for all three
-say the critic cannot rank subgoals at all, so the actor has no gradient to follow. On the
+say the critic barely ranks subgoals there, so the actor has little gradient to follow. On the
 maze the episodes are split by whether g* is in a straight line of sight of the start.
 
     .venv/bin/python benchmarks/hier_critic.py "runs/reach_wall/maze/lgr2+subgoal_reach=2.0/seed0"
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 from hier_diagnose import emit
@@ -29,20 +30,20 @@ from lgr2_ros.rl.tasks import make_env
 from lgr2_ros.rl.trainer import CHECKPOINT
 
 
-def load_run(run: Path) -> tuple[Hierarchical, str]:
-    """The run's two-level learner as its last checkpoint left it, and its task."""
+def load_run(run: Path) -> tuple[Hierarchical, str, gym.Env]:
+    """The run's two-level learner as its last checkpoint left it, its task and an env of it."""
     ckpt = torch.load(run / CHECKPOINT, map_location="cpu", weights_only=False)
     env = make_env(ckpt["task"])
     learner = algorithm_class(ckpt["algo"])(env, ckpt["task"], load_config(run / "config.yaml"), ckpt["seed"])
     if not isinstance(learner, Hierarchical):
         raise SystemExit(f"{run}: {ckpt['algo']} has no higher level to probe")
     learner.load_state_dict(ckpt["state"])
-    return learner, ckpt["task"]
+    return learner, ckpt["task"], env
 
 
 def probe(run: Path, episodes: int) -> dict:
-    learner, task = load_run(run)
-    env, high, space = make_env(task), learner.high, learner.space
+    learner, task, env = load_run(run)
+    high, space = learner.high, learner.space
     starts = [env.reset(seed=EVAL_SEED + i)[0] for i in range(episodes)]
     obs = np.stack([s["observation"] for s in starts])
     goal = np.stack([s["desired_goal"] for s in starts])
