@@ -103,7 +103,7 @@ def test_td_target_uses_the_per_sample_discount_and_the_reward_floor() -> None:
     _, goal, _, reward, next_obs, discount = agent._tensors(b, batch(1))  # demo part: no discount
     assert torch.equal(discount[:n], cfg.gamma * torch.from_numpy(b.discount))
     assert torch.all(discount[n:] == torch.tensor(cfg.gamma, dtype=torch.float32))
-    nx = agent._inputs(next_obs, goal)
+    nx = agent.inputs(next_obs, goal)
     y = agent._target_q(nx, reward, discount, torch.tensor(0.1))
     assert torch.equal(y[:n:2], reward[:n:2].clamp(-3.0 / (1 - cfg.gamma), 0.0))  # no bootstrap
     assert agent.target_low == -3.0 / (1 - cfg.gamma)
@@ -118,7 +118,7 @@ def test_actor_loss_sends_no_gradient_to_the_critic() -> None:
     agent = SACAgent(OBS, G, A, small_cfg(bf16=False))
     b = batch()
     obs, goal, act, _, _, _ = agent._tensors(b, None)
-    x = agent._inputs(obs, goal)
+    x = agent.inputs(obs, goal)
     q = agent.critic(x, act)
     loss, *_ = agent._actor_loss(x, act, q, torch.tensor(0.1), 0)
     loss.backward()

@@ -180,10 +180,7 @@ class DAC(Algorithm):
 
     # ---- learning ---------------------------------------------------------------------------------
     def _disc_inputs(self, b: Batch) -> torch.Tensor:
-        a = self.agent
-        obs = a.obs_norm.normalize(torch.from_numpy(b.obs).clamp(-self.cfg.clip_obs, self.cfg.clip_obs))
-        goal = a.goal_norm.normalize(torch.from_numpy(b.goal).clamp(-self.cfg.clip_obs, self.cfg.clip_obs))
-        return torch.cat([obs, goal, a.unit_action(b.action)], dim=-1)
+        return torch.cat([self.agent.inputs(b.obs, b.goal), self.agent.unit_action(b.action)], dim=-1)
 
     def discriminator_step(self, policy: Batch, expert: Batch) -> torch.Tensor:
         xp, xe = self._disc_inputs(policy), self._disc_inputs(expert)

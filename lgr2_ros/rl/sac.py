@@ -105,9 +105,10 @@ class SACAgent:
         self._fused_losses = torch.compile(self._losses) if cfg.compile else self._losses
 
     # ---- inputs -----------------------------------------------------------------------------------
-    def _inputs(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        obs = obs.clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
-        goal = goal.clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
+    def inputs(self, obs: np.ndarray | torch.Tensor, goal: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """Network input for batches of obs and goals (arrays or tensors): clipped, normalised, joined."""
+        obs = torch.as_tensor(obs, dtype=torch.float32).clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
+        goal = torch.as_tensor(goal, dtype=torch.float32).clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
         return torch.cat([self.obs_norm.normalize(obs), self.goal_norm.normalize(goal)], dim=-1)
 
     def _autocast(self):
@@ -122,9 +123,7 @@ class SACAgent:
     @torch.inference_mode()
     def act(self, obs: np.ndarray, goal: np.ndarray, deterministic: bool = False) -> np.ndarray:
         """Batched actions (N, act_dim) for obs (N, obs_dim) and goals (N, goal_dim), in env units."""
-        x = self._inputs(
-            torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(goal, dtype=torch.float32)
-        )
+        x = self.inputs(obs, goal)
         a = self.actor.deterministic(x) if deterministic else self.actor.sample(x)
         return a.double().numpy() * self.action_scale + self.action_bias
 
@@ -138,9 +137,7 @@ class SACAgent:
         """(N,) the critic's estimate (min over the ensemble) for actions (N, act_dim) in env units:
         what the learner believes an action is worth, to tell a critic that cannot rank actions
         from an actor that does not follow it."""
-        x = self._inputs(
-            torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(goal, dtype=torch.float32)
-        )
+        x = self.inputs(obs, goal)
         return self.critic(x, self.unit_action(action)).min(0).values.double().numpy()
 
     # ---- update -----------------------------------------------------------------------------------
@@ -192,7 +189,7 @@ class SACAgent:
     def _losses(self, obs, goal, act, reward, next_obs, discount, n_demo: int):
         """All losses of one fused update; returns (total loss, metrics)."""
         alpha = self.log_alpha.detach().exp()
-        x, nx = self._inputs(obs, goal), self._inputs(next_obs, goal)
+        x, nx = self.inputs(obs, goal), self.inputs(next_obs, goal)
         with self._autocast():
             y = self._target_q(nx, reward, discount, alpha)
             critic_loss, q = self._critic_loss(x, act, y)
@@ -221,7 +218,7 @@ class SACAgent:
 
     def _sequential_update(self, obs, goal, act, reward, next_obs, discount, n_demo: int) -> torch.Tensor:
         alpha = self.log_alpha.detach().exp()
-        x, nx = self._inputs(obs, goal), self._inputs(next_obs, goal)
+        x, nx = self.inputs(obs, goal), self.inputs(next_obs, goal)
         with self._autocast():
             y = self._target_q(nx, reward, discount, alpha)
             critic_loss, q = self._critic_loss(x, act, y)
