@@ -8,6 +8,11 @@ yet an actor that asks something else, is an actor problem; near-equal values fo
 say the critic barely ranks subgoals there, so the actor has little gradient to follow. On the
 maze the episodes are split by whether g* is in a straight line of sight of the start.
 
+It also reports the policy's mean log-probability there and ``soft_floor`` = -alpha E[logp] /
+(1 - gamma): how far below the reward's own floor the entropy term alone would hold a critic that
+bootstraps through every time limit, so a critic at -1/(1-gamma) can be told from one dragged
+lower by its temperature.
+
     .venv/bin/python benchmarks/hier_critic.py "runs/reach_wall/maze/lgr2+subgoal_reach=2.0/seed0"
 """
 
@@ -28,6 +33,8 @@ from lgr2_ros.rl.hierarchy import Hierarchical
 from lgr2_ros.rl.seeds import EVAL_SEED
 from lgr2_ros.rl.tasks import make_env
 from lgr2_ros.rl.trainer import CHECKPOINT
+
+LOGP_DRAWS = 64  # policy samples per state for E[logp]
 
 
 def load_run(run: Path) -> tuple[Hierarchical, str, gym.Env]:
@@ -54,16 +61,24 @@ def probe(run: Path, episodes: int) -> dict:
         "stay": space.action(ag, ag),
     }
     q = {name: high.q_value(obs, goal, a) for name, a in asks.items()}
+    with torch.no_grad():
+        x = high.inputs(obs, goal).repeat(LOGP_DRAWS, 1)
+        logp = high.actor(x)[1].double().numpy().reshape(LOGP_DRAWS, episodes).mean(0)
+    alpha = float(high.log_alpha.detach().exp())
     groups = {"all": np.ones(episodes, bool)}
     if task == "maze":
         clear = Mazes.from_obs(obs).line_of_sight(ag, goal)
         groups |= {"line_of_sight": clear, "walls_in_the_way": ~clear}
     out: dict = {"run": str(run), "task": task, "high_updates": high.updates, "episodes": episodes}
-    out["alpha"] = round(float(high.log_alpha.detach().exp()), 4)
+    out |= {"alpha": round(alpha, 4), "gamma": high.cfg.gamma}
     for name, m in groups.items():
         if m.any():
             out[name] = {"episodes": int(m.sum())} | {
                 f"q_{a}": round(float(v[m].mean()), 3) for a, v in q.items()
+            }
+            out[name] |= {
+                "logp": round(float(logp[m].mean()), 3),
+                "soft_floor": round(-alpha * float(logp[m].mean()) / (1.0 - high.cfg.gamma), 3),
             }
     return out
 

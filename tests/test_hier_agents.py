@@ -281,3 +281,20 @@ def test_low_final_goal_p_trains_the_lower_level_on_g_star_too() -> None:
     assert not np.allclose(b.goal[~final], g_star[b.episode[~final]])  # subgoals and hindsight goals
     with pytest.raises(ValueError, match="low_final_goal_p must lie in"):
         LGR2(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"low_final_goal_p": 1.0}}), 0)
+
+
+def test_high_gamma_discounts_the_higher_level_only() -> None:
+    env = make_env("maze")
+    cfg = make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": 5, "high_gamma": 0.74}})
+    algo = LGR2(env, "maze", cfg, 0)
+    algo.collect_episode(env, 0, random_actions=True)
+    rng = np.random.default_rng(0)
+    high_discount = algo.high._tensors(algo.high_replay.sample(64, rng), None)[5]
+    low_discount = algo.low._tensors(algo.low_replay.sample(64, rng), None)[5]
+    np.testing.assert_allclose(high_discount.numpy(), 0.74, rtol=1e-6)
+    np.testing.assert_allclose(low_discount.numpy(), cfg.gamma, rtol=1e-6)
+    assert algo.high.target_low == pytest.approx(-1.0 / (1.0 - 0.74))  # the sparse floor follows it
+    assert algo.low.target_low == pytest.approx(-1.0 / (1.0 - cfg.gamma))
+    for bad in (1.0, 0.0, True, "0.7"):
+        with pytest.raises(ValueError, match="high_gamma must lie in"):
+            LGR2(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"high_gamma": bad}}), 0)

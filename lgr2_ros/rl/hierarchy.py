@@ -69,7 +69,11 @@ class HierOptions:
     higher level's share of real final goals can be raised without touching the lower level's HER.
     ``low_final_goal_p``: share of lower-level samples conditioned on the episode's final goal g*
     instead of the subgoal (0: none, the paper's), so the lower level learns far goals whatever
-    the higher level asks (``FinalGoalReplay``).
+    the higher level asks (``FinalGoalReplay``). ``high_gamma``: the higher level's discount per
+    segment (None: ``cfg.gamma``, as the lower level's per tick). One higher-level step spans k
+    ticks, so the semi-MDP discount of the lower level's horizon is gamma**k; a smaller one bounds
+    the higher critic's returns to a few segments, where the per-tick gamma asks it to tell apart
+    values near -1/(1 - gamma) that differ by a fraction of one reward.
     """
 
     k: int
@@ -81,6 +85,7 @@ class HierOptions:
     subgoal_reach: float | None = None
     high_relabel_k: int | None = None
     low_final_goal_p: float = 0.0
+    high_gamma: float | None = None
 
     PASSTHROUGH: ClassVar[tuple[str, ...]] = ("reward_params",)
 
@@ -102,6 +107,9 @@ class HierOptions:
             raise ValueError(f"high_relabel_k must be a whole number >= 0, got {hk!r}")
         if not 0.0 <= opts.low_final_goal_p < 1.0:
             raise ValueError(f"low_final_goal_p must lie in [0, 1), got {opts.low_final_goal_p}")
+        hg = opts.high_gamma
+        if hg is not None and (isinstance(hg, bool) or not isinstance(hg, float | int) or not 0.0 < hg < 1.0):
+            raise ValueError(f"high_gamma must lie in (0, 1), got {hg!r}")
         return opts
 
 
@@ -397,11 +405,13 @@ class Hierarchical(Algorithm):
         else:
             self.low_replay = EpisodeReplay(*low_args, cfg.relabel_k)
         n_free = int(self.space.free.sum())
+        hg = self.opts.high_gamma
+        high_cfg = cfg if hg is None else dataclasses.replace(cfg, gamma=float(hg))
         self.high = SACAgent(
             self.obs_dim,
             self.goal_dim,
             n_free,
-            cfg,
+            high_cfg,
             self.space.action_low,
             self.space.action_high,
             self.high_reward_low(),
