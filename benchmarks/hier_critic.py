@@ -61,6 +61,7 @@ def probe(run: Path, episodes: int) -> dict:
         "stay": space.action(ag, ag),
     }
     q = {name: high.q_value(obs, goal, a) for name, a in asks.items()}
+    torch.manual_seed(0)  # the log-probabilities are sampled: the same figures on every run
     with torch.no_grad():
         x = high.inputs(obs, goal).repeat(LOGP_DRAWS, 1)
         logp = high.actor(x)[1].double().numpy().reshape(LOGP_DRAWS, episodes).mean(0)
