@@ -9,7 +9,9 @@ On the maze it also splits the successes by whether the straight line from start
 crosses a wall (any maze policy, flat ones too: they get only this part), and each
 distance bin of asked hops by whether the straight line from the segment's start to its
 subgoal crosses one: a far hop that fails only through walls is infeasible in k ticks, not
-a weak lower level.
+a weak lower level. Episodes run to their time limit, so the segments that start with the
+gripper already at g* (holding it there with tiny hops) are counted apart from those en route:
+short hops there are the task solved, not a higher level that creeps.
 
     .venv/bin/python benchmarks/hier_diagnose.py runs/compare_u01/maze/lgr2/seed0/policy --task maze
 """
@@ -50,6 +52,7 @@ def run_segments(env, policy: hierarchy.HierarchicalPolicy, obs: dict, rows: dic
             subgoal, start = policy.subgoal(obs), obs["achieved_goal"].copy()
             rows["asked"].append(np.linalg.norm(subgoal - start))
             rows["to_goal"].append(np.linalg.norm(subgoal - obs["desired_goal"]))
+            rows["from_goal"].append(np.linalg.norm(start - obs["desired_goal"]))
             if maze:
                 rows["clear"].append(line_of_sight(obs, start, subgoal))
         obs, _, terminated, truncated, info = env.step(policy.low(obs["observation"], subgoal))
@@ -69,13 +72,26 @@ def sight_split(m: np.ndarray, clear: np.ndarray, reached: np.ndarray) -> dict:
     return out
 
 
+def hop_summary(asked: np.ndarray, missed: np.ndarray, eps: float) -> dict:
+    """Count, mean asked hop, share under 5 cm and share reached of a set of segments."""
+    if not asked.size:
+        return {"segments": 0}
+    return {
+        "segments": int(asked.size),
+        "asked_distance_mean_m": round(float(asked.mean()), 4),
+        "under_5cm_fraction": round(float(np.mean(asked < BINS[1])), 3),
+        "reached_fraction": round(float(np.mean(missed <= eps)), 3),
+    }
+
+
 def diagnose(folder: Path, task: str, episodes: int) -> dict:
     env = make_env(task)
     policy = policy_io.load_policy(folder, env=env, task=task)
     two_level = isinstance(policy, hierarchy.HierarchicalPolicy)
     eps = float(env.unwrapped.distance_threshold)
     maze = task == "maze"
-    rows: dict[str, list] = {"asked": [], "missed": [], "to_goal": [], "clear": []}
+    rows: dict[str, list] = {"asked": [], "missed": [], "to_goal": [], "from_goal": [], "clear": []}
+    episode_of: list[int] = []
     clear, solved = [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=EVAL_SEED + i)
@@ -83,6 +99,7 @@ def diagnose(folder: Path, task: str, episodes: int) -> dict:
             clear.append(line_of_sight(obs, obs["achieved_goal"], obs["desired_goal"]))
         if two_level:
             solved.append(run_segments(env, policy, obs, rows, maze))
+            episode_of += [i] * (len(rows["asked"]) - len(episode_of))
         else:
             solved.append(run_episode(env, policy, EVAL_SEED + i)["success"] > 0)
     out: dict = {"policy": str(folder), "task": task, "episodes": episodes}
@@ -114,6 +131,10 @@ def diagnose(folder: Path, task: str, episodes: int) -> dict:
             by_distance.append(row)
     if maze:
         out["hops_through_walls_fraction"] = round(float(np.mean(~hop_clear)), 3)
+    en_route = np.asarray(rows["from_goal"]) > eps
+    in_solved = np.asarray(solved)[np.asarray(episode_of)]
+    parts = {"all": en_route, "solved": en_route & in_solved, "failed": en_route & ~in_solved}
+    out["en_route"] = {name: hop_summary(asked[m], missed[m], eps) for name, m in parts.items()}
     return out | {
         "segments": int(asked.size),
         "eps_m": eps,
