@@ -1,12 +1,14 @@
 """What a two-level run's higher-level critic believes at the start of each evaluation episode.
 
 For every run folder (``runs/<...>/<task>/<algo>/seed<N>``, read from its checkpoint) it
-scores three subgoals at the first state of the trainer's seeded evaluation episodes: the
-higher level's own deterministic ask, g* itself, and the gripper's current position
-("stay"). A critic that ranks g* well above "stay" where g* can be reached in one segment,
-yet an actor that asks something else, is an actor problem; near-equal values for all three
-say the critic barely ranks subgoals there, so the actor has little gradient to follow. On the
-maze the episodes are split by whether g* is in a straight line of sight of the start.
+scores subgoals at the first state of the trainer's seeded evaluation episodes: the higher
+level's own deterministic ask, g* itself and the gripper's current position ("stay"); on the
+maze also the first gate on the shortest route to g* (g* itself in the gripper's own room), the
+ask a decomposing higher level should make. A critic that ranks g* well above "stay" where g*
+can be reached in one segment, yet an actor that asks something else, is an actor problem;
+near-equal values say the critic barely ranks subgoals there, so the actor has little gradient
+to follow. On the maze the episodes are split by whether g* is in a straight line of sight of
+the start.
 
 It also reports the policy's mean log-probability there and ``soft_floor`` = -alpha E[logp] /
 (1 - gamma): how far below the reward's own floor the entropy term alone would hold a critic that
@@ -60,16 +62,19 @@ def probe(run: Path, episodes: int) -> dict:
         "goal": space.action(goal, ag),
         "stay": space.action(ag, ag),
     }
+    groups = {"all": np.ones(episodes, bool)}
+    if task == "maze":
+        mazes = Mazes.from_obs(obs)
+        clear = mazes.line_of_sight(ag, goal)
+        groups |= {"line_of_sight": clear, "walls_in_the_way": ~clear}
+        gate = np.concatenate([mazes.first_gate(ag, goal), ag[:, 2:]], axis=1)
+        asks["gate"] = space.action(gate, ag)
     q = {name: high.q_value(obs, goal, a) for name, a in asks.items()}
     torch.manual_seed(0)  # the log-probabilities are sampled: the same figures on every run
     with torch.no_grad():
         x = high.inputs(obs, goal).repeat(LOGP_DRAWS, 1)
         logp = high.actor(x)[1].double().numpy().reshape(LOGP_DRAWS, episodes).mean(0)
     alpha = float(high.log_alpha.detach().exp())
-    groups = {"all": np.ones(episodes, bool)}
-    if task == "maze":
-        clear = Mazes.from_obs(obs).line_of_sight(ag, goal)
-        groups |= {"line_of_sight": clear, "walls_in_the_way": ~clear}
     out: dict = {"run": str(run), "task": task, "high_updates": high.updates, "episodes": episodes}
     out |= {"alpha": round(alpha, 4), "gamma": high.cfg.gamma}
     for name, m in groups.items():

@@ -80,6 +80,20 @@ def test_route_is_straight_within_a_room_and_through_one_gate_next_door() -> Non
     np.testing.assert_allclose(m.route_distance(a, b), expected)
 
 
+def test_first_gate_heads_along_the_shorter_way_round() -> None:
+    lay = MazeLayout(11, 11, wall_col=5, wall_row=5, gates=((2, 5), (8, 5), (5, 2), (5, 8)))
+    m = Mazes.from_obs(_obs(lay, 4))
+    a = np.tile(lay.cell_center(1, 1), (4, 1))
+    b = np.array([lay.cell_center(3, 3), lay.cell_center(1, 9), lay.cell_center(9, 1), lay.cell_center(7, 9)])
+    # own room: b; next door one way: gate (2, 5); the other way: gate (5, 2); two rooms round, the
+    # forward way through (2, 5) is the shorter for a goal low in the far room
+    expected = [b[0], lay.cell_center(2, 5), lay.cell_center(5, 2), lay.cell_center(2, 5)]
+    np.testing.assert_allclose(m.first_gate(a, b), expected)
+    via, corner = m.first_gate(a, b)[3], lay.cell_center(5, 8)  # the far room's goal: via two gates
+    detour = np.linalg.norm(a[3] - via) + np.linalg.norm(via - corner) + np.linalg.norm(corner - b[3])
+    assert m.route_distance(a, b)[3] == pytest.approx(detour)
+
+
 def test_line_of_sight_is_cut_by_walls_and_passes_gates() -> None:
     lay = MazeLayout(11, 11, wall_col=5, wall_row=5, gates=((2, 5), (8, 5), (5, 2), (5, 8)))
     m = Mazes.from_obs(_obs(lay, 4))
