@@ -82,20 +82,20 @@ class Mazes:
     def route_distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(N,) length of the shortest route from a to b (N, >=2; xy used) through the gates."""
         a, b = np.asarray(a, np.float64)[:, :2], np.asarray(b, np.float64)[:, :2]
-        same, forward, backward = self._routes(a, b)
-        return np.where(same, np.linalg.norm(a - b, axis=-1), np.minimum(forward, backward))
+        i, j, forward, backward = self._routes(a, b)
+        return np.where(i == j, np.linalg.norm(a - b, axis=-1), np.minimum(forward, backward))
 
     def first_gate(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(N, 2) xy of the first gate on the shortest route from a to b, or b in a's own room:
         where a straight move from a should head to make progress along the maze."""
         a, b = np.asarray(a, np.float64)[:, :2], np.asarray(b, np.float64)[:, :2]
-        same, forward, backward = self._routes(a, b)
-        i, n = self.room(a), np.arange(a.shape[0])
+        i, j, forward, backward = self._routes(a, b)
+        n = np.arange(a.shape[0])
         gate = np.where((forward <= backward)[:, None], self.gates[n, i], self.gates[n, (i - 1) % 4])
-        return np.where(same[:, None], b, gate)
+        return np.where((i == j)[:, None], b, gate)
 
-    def _routes(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(same room, forward length, backward length) round the cycle of rooms, xy inputs."""
+    def _routes(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(room of a, room of b, forward length, backward length) round the cycle of rooms, xy inputs."""
         i, j = self.room(a), self.room(b)
         g = self.gates
         n = np.arange(a.shape[0])
@@ -112,7 +112,7 @@ class Mazes:
         nf, nb = (j - i) % 4, (i - j) % 4
         forward = via(i, (i + nf - 1) % 4, i, np.maximum(nf - 1, 0))
         backward = via((i - 1) % 4, (i - nb) % 4, (i - nb) % 4, np.maximum(nb - 1, 0))
-        return i == j, forward, backward
+        return i, j, forward, backward
 
     def _blocked(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """xy of a and b (N, 2) and, for ``_LOS_SAMPLES`` points from a to b, whether each is in a wall."""
