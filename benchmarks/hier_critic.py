@@ -82,9 +82,10 @@ def probe(run: Path, episodes: int) -> dict:
             out[name] = {"episodes": int(m.sum())} | {
                 f"q_{a}": round(float(v[m].mean()), 3) for a, v in q.items()
             }
+            mean_logp = float(logp[m].mean())
             out[name] |= {
-                "logp": round(float(logp[m].mean()), 3),
-                "soft_floor": round(-alpha * float(logp[m].mean()) / (1.0 - high.cfg.gamma), 3),
+                "logp": round(mean_logp, 3),
+                "soft_floor": round(-alpha * mean_logp / (1.0 - high.cfg.gamma), 3),
             }
     return out
 
