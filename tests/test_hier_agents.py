@@ -298,3 +298,20 @@ def test_high_gamma_discounts_the_higher_level_only() -> None:
     for bad in (1.0, 0.0, True, "0.7"):
         with pytest.raises(ValueError, match="high_gamma must lie in"):
             LGR2(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"high_gamma": bad}}), 0)
+
+
+def test_high_n_step_reaches_the_higher_replay_with_its_discount() -> None:
+    env = make_env("maze")
+    extra = {"k": 5, "high_gamma": 0.74, "high_n_step": 3}
+    algo = LGR2(env, "maze", make_config("cpu", {"hidden": 16, "layers": 2, "extra": extra}), 0)
+    algo.collect_episode(env, 0, random_actions=True)
+    b = algo.high_replay.sample(256, np.random.default_rng(0))
+    segments = algo.high_horizon
+    full = b.t // 5 < segments - 2  # three segments left before the episode ends
+    np.testing.assert_allclose(b.discount[full], 0.74**2, rtol=1e-6)
+    np.testing.assert_allclose(b.discount[b.t // 5 == segments - 1], 1.0)
+    assert algo.low_replay.sample(64, np.random.default_rng(0)).discount is None
+    with pytest.raises(ValueError, match="high_n_step must be a whole number"):
+        LGR2(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"high_n_step": 0}}), 0)
+    with pytest.raises(ValueError, match="one row per segment"):
+        HAC(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"high_n_step": 2}}), 0)

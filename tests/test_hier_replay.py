@@ -100,6 +100,34 @@ def test_stored_reward_without_reward_fn_and_fixed_rows() -> None:
     assert np.all(b.discount[~first] == 1)
 
 
+def test_n_step_rows_sum_the_next_segments_and_bootstrap_after_the_last() -> None:
+    gamma, n = 0.7, 2
+    one, multi = filled("subgoal"), filled("subgoal")
+    multi.n_step, multi.gamma = n, gamma
+    a, b = one.sample(2048, np.random.default_rng(6)), multi.sample(2048, np.random.default_rng(6))
+    for name in ("obs", "goal", "action", "episode", "t", "goal_t"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))  # the same draws
+    for i in range(b.reward.shape[0]):
+        e, row = b.episode[i], b.t[i] // K
+        rows = list(range(row, min(row + n, multi.rows[e])))
+        want = sum(gamma**j * r_phi(multi.subgoal[e, r], b.goal[i]) for j, r in enumerate(rows))
+        assert b.reward[i] == pytest.approx(want, abs=1e-6)
+        np.testing.assert_array_equal(b.next_obs[i], multi.next_obs[e, rows[-1]])
+        assert b.discount[i] == pytest.approx(gamma ** (len(rows) - 1))
+    last = b.t // K == H // K - 1
+    assert last.any() and (~last).any()  # both a full window and one cut at the episode's end
+    np.testing.assert_array_equal(a.reward[last], b.reward[last])
+    assert np.any(a.reward[~last] != b.reward[~last])
+
+
+def test_n_step_needs_one_row_per_segment_and_a_whole_number() -> None:
+    with pytest.raises(ValueError, match="one row per segment"):
+        HighReplay(4, H, K, 2, 4, 3, 2, r_phi, "reached", 4, n_step=2)
+    for bad in (0, True, 2.0):
+        with pytest.raises(ValueError, match="n_step must be a whole number"):
+            HighReplay(4, H, K, 1, 4, 3, 2, r_phi, "reached", 4, n_step=bad)
+
+
 def tiny_cfg(**extra) -> object:
     return make_config("cpu", {"hidden": 16, "layers": 2, "batch_size": 64, "extra": {"k": 15, **extra}})
 

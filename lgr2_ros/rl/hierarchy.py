@@ -73,7 +73,9 @@ class HierOptions:
     segment (None: ``cfg.gamma``, as the lower level's per tick). One higher-level step spans k
     ticks, so the semi-MDP discount of the lower level's horizon is gamma**k; a smaller one bounds
     the higher critic's returns to a few segments, where the per-tick gamma asks it to tell apart
-    values near -1/(1 - gamma) that differ by a fraction of one reward.
+    values near -1/(1 - gamma) that differ by a fraction of one reward. ``high_n_step``: segments
+    summed into one higher-level return before it bootstraps (1: the paper's one-step target;
+    ``HighReplay``), so a success behind a wall reaches the ask that led there in fewer updates.
     """
 
     k: int
@@ -86,6 +88,7 @@ class HierOptions:
     high_relabel_k: int | None = None
     low_final_goal_p: float = 0.0
     high_gamma: float | None = None
+    high_n_step: int = 1
 
     PASSTHROUGH: ClassVar[tuple[str, ...]] = ("reward_params",)
 
@@ -110,6 +113,9 @@ class HierOptions:
         hg = opts.high_gamma
         if hg is not None and (isinstance(hg, bool) or not isinstance(hg, float | int) or not 0.0 < hg < 1.0):
             raise ValueError(f"high_gamma must lie in (0, 1), got {hg!r}")
+        n = opts.high_n_step
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"high_n_step must be a whole number >= 1, got {n!r}")
         return opts
 
 
@@ -426,6 +432,8 @@ class Hierarchical(Algorithm):
             self.goal_dim,
             n_free,
             *self.high_reward(),
+            n_step=self.opts.high_n_step,
+            gamma=high_cfg.gamma,
         )
         self.demos: EpisodeReplay | None = None
         self.demo_episodes: list[Episode] = []

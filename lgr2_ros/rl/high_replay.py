@@ -9,6 +9,13 @@ trajectory. At sample time the reward is
   relabeled) goal, with ``point`` the achieved goal reached at the end of the segment
   (``score_on="reached"``) or the subgoal itself (``score_on="subgoal"``).
 
+With ``n_step`` n > 1 (one row per segment only) a row's return sums the rewards of its
+segment and the next n - 1 of the same episode, each scored as above for the row's (possibly
+relabeled) goal and discounted by gamma per segment, and bootstraps from the state after the
+last of them with gamma^n (the row's discount carries gamma^(n-1)); near the episode's end it
+sums what is left. A sparse success a few segments later then reaches the row in one update
+instead of n chained ones.
+
 Nothing here looks at a policy: the reward of a stored row is a function of the stored
 arrays and the goal only, so a changing lower policy cannot change it. Rows flagged
 ``fixed`` (HAC's subgoal-testing penalties) keep their stored reward and goal, and carry
@@ -54,14 +61,21 @@ class HighReplay:
         reward_fn: RewardFn | None,
         score_on: str = "reached",
         relabel_k: int = 4,
+        n_step: int = 1,
+        gamma: float = 1.0,
     ) -> None:
         if score_on not in SCORE_ON:
             raise ValueError(f"score_on must be one of {SCORE_ON}, got {score_on!r}")
+        if isinstance(n_step, bool) or not isinstance(n_step, int) or n_step < 1:
+            raise ValueError(f"n_step must be a whole number >= 1, got {n_step!r}")
+        if n_step > 1 and rows_per_segment != 1:
+            raise ValueError("n-step returns chain one row per segment; this method stores more")
         if reward_fn is None and relabel_k > 0:
             raise ValueError("hindsight goals need a reward function to recompute the reward")
         self.capacity, self.horizon, self.k = max(1, capacity_episodes), horizon, k
         self.reward_fn, self.score_on = reward_fn, score_on
         self.future_p = 1.0 - 1.0 / (1.0 + relabel_k) if relabel_k > 0 else 0.0
+        self.n_step, self.gamma = n_step, float(gamma)
         n, rows = self.capacity, rows_per_segment * -(-horizon // k)
         self.max_rows = rows
         self.ag = np.zeros((n, horizon + 1, goal_dim), np.float32)
@@ -111,22 +125,34 @@ class HighReplay:
         length = self.length[ep]
         future = end + (rng.random(batch_size) * (length - end + 1)).astype(np.int64)
         goal[her] = self.ag[ep[her], future[her]]
-        reward = self.reward[ep, row].copy()
-        obs = self.obs[ep, row]
-        if self.reward_fn is not None:
-            point = self.ag[ep, end] if self.score_on == "reached" else self.subgoal[ep, row]
-            scored = np.asarray(self.reward_fn(point, goal, obs=obs), np.float32)
-            reward = np.where(fixed, reward, scored)
+        # Row i + j is segment i + j (one row per segment when n_step > 1); steps stop at the episode's end.
+        steps = np.where(fixed, 1, np.minimum(self.n_step, self.rows[ep] - row))
+        rows = np.minimum(row[:, None] + np.arange(self.n_step), self.rows[ep][:, None] - 1)
+        eps = np.broadcast_to(ep[:, None], rows.shape)
+        if self.reward_fn is None:
+            rewards = self.reward[eps, rows]
+        else:
+            ends = self.end_tick(eps, self.segment[eps, rows])
+            point = self.ag[eps, ends] if self.score_on == "reached" else self.subgoal[eps, rows]
+            goals = np.broadcast_to(goal[:, None], point.shape)
+            g, o = goal.shape[-1], self.obs.shape[-1]
+            obs = self.obs[eps, rows].reshape(-1, o)
+            scored = self.reward_fn(point.reshape(-1, g), goals.reshape(-1, g), obs=obs)
+            rewards = np.asarray(scored, np.float32).reshape(rows.shape)
+            rewards[:, 0] = np.where(fixed, self.reward[ep, row], rewards[:, 0])
+        j = np.arange(self.n_step)
+        reward = (rewards * np.where(j < steps[:, None], np.float32(self.gamma) ** j, 0)).sum(axis=1)
+        last = rows[np.arange(batch_size), steps - 1]
         return Batch(
-            obs=obs,
+            obs=self.obs[ep, row],
             goal=goal,
             action=self.action[ep, row],
             reward=reward.astype(np.float32),
-            next_obs=self.next_obs[ep, row],
+            next_obs=self.next_obs[ep, last],
             episode=ep,
             t=seg * self.k,
             goal_t=np.where(her, future, -1),
-            discount=self.discount[ep, row],
+            discount=self.discount[ep, last] * np.float32(self.gamma) ** (steps - 1).astype(np.float32),
         )
 
     _ALL = ("ag", "length", "rows", *_ROW_FIELDS)
