@@ -311,7 +311,8 @@ def test_high_n_step_reaches_the_higher_replay_with_its_discount() -> None:
     np.testing.assert_allclose(b.discount[full], 0.74**2, rtol=1e-6)
     np.testing.assert_allclose(b.discount[b.t // 5 == segments - 1], 1.0)
     assert algo.low_replay.sample(64, np.random.default_rng(0)).discount is None
-    with pytest.raises(ValueError, match="high_n_step must be a whole number"):
-        LGR2(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"high_n_step": 0}}), 0)
+    for bad in (0, True, 2.0):
+        with pytest.raises(ValueError, match="high_n_step must be a whole number"):
+            LGR2(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"high_n_step": bad}}), 0)
     with pytest.raises(ValueError, match="one row per segment"):
         HAC(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"high_n_step": 2}}), 0)

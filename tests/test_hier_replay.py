@@ -120,12 +120,9 @@ def test_n_step_rows_sum_the_next_segments_and_bootstrap_after_the_last() -> Non
     assert np.any(a.reward[~last] != b.reward[~last])
 
 
-def test_n_step_needs_one_row_per_segment_and_a_whole_number() -> None:
+def test_n_step_needs_one_row_per_segment() -> None:
     with pytest.raises(ValueError, match="one row per segment"):
         HighReplay(4, H, K, 2, 4, 3, 2, r_phi, "reached", 4, n_step=2)
-    for bad in (0, True, 2.0):
-        with pytest.raises(ValueError, match="n_step must be a whole number"):
-            HighReplay(4, H, K, 1, 4, 3, 2, r_phi, "reached", 4, n_step=bad)
 
 
 def tiny_cfg(**extra) -> object:

@@ -66,8 +66,6 @@ class HighReplay:
     ) -> None:
         if score_on not in SCORE_ON:
             raise ValueError(f"score_on must be one of {SCORE_ON}, got {score_on!r}")
-        if isinstance(n_step, bool) or not isinstance(n_step, int) or n_step < 1:
-            raise ValueError(f"n_step must be a whole number >= 1, got {n_step!r}")
         if n_step > 1 and rows_per_segment != 1:
             raise ValueError("n-step returns chain one row per segment; this method stores more")
         if reward_fn is None and relabel_k > 0:
