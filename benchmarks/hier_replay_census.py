@@ -53,8 +53,8 @@ def census(run: Path, bins: int) -> dict:
     mazes = Mazes.from_obs(buf.obs[order, 0])
     walls = ~mazes.line_of_sight(ag[:, 0], goal)
     ticks = np.arange(ag.shape[1])[None] <= length[:, None]
-    near = np.linalg.norm(ag - goal[:, None], axis=-1) <= env.unwrapped.distance_threshold
-    arrived = (near & ticks).any(axis=1)
+    near = (np.linalg.norm(ag - goal[:, None], axis=-1) <= env.unwrapped.distance_threshold) & ticks
+    arrived = near.any(axis=1)
     segments = near.argmax(axis=1) // learner.k + 1  # only read where the episode arrived
     start = mazes.room(ag[:, 0])
     away = np.stack([mazes.room(ag[:, t]) != start for t in range(ag.shape[1])], axis=1)
