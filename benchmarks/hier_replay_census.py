@@ -5,11 +5,10 @@ For every run folder (read from its checkpoint, as ``hier_critic.py`` does) the 
 replay still holds every training episode (it keeps ~4,400 maze episodes; a 300k-step run
 collects ~1,330). Per episode: whether the straight line from the start to g* crosses a wall,
 whether the gripper came within eps of g* at any tick (and after how many k-tick segments it
-first did), and whether it ever left its start room.
-Episodes are counted in ``--bins`` slices of training order, so the counts show whether
-episodes that arrive behind a wall grow as training goes on. A critic whose values behind walls
-sit at the floor for never arriving, with few such episodes in its replay, lacks the data, not
-the discount or the return length to learn from it.
+first did), and whether it ever left its start room. Episodes are counted in ``--bins`` slices of
+training order, so the counts show whether arrivals behind a wall grow as training goes on. They
+tell a critic that lacks the data apart from one that has it and still does not rank the asks
+(session 16: ~200 arrivals per run, a median of 8 segments each; docs/hierarchies.md).
 
     .venv/bin/python benchmarks/hier_replay_census.py "runs/reach_wall/maze/lgr2+subgoal_reach=2.0/seed0"
 """

@@ -126,15 +126,15 @@ class HighReplay:
         # Row i + j is segment i + j (one row per segment when n_step > 1); steps stop at the episode's end.
         steps = np.where(fixed, 1, np.minimum(self.n_step, self.rows[ep] - row))
         rows = np.minimum(row[:, None] + np.arange(self.n_step), self.rows[ep][:, None] - 1)
-        eps = np.broadcast_to(ep[:, None], rows.shape)
+        row_ep = np.broadcast_to(ep[:, None], rows.shape)
         if self.reward_fn is None:
-            rewards = self.reward[eps, rows]
+            rewards = self.reward[row_ep, rows]
         else:
-            ends = self.end_tick(eps, self.segment[eps, rows])
-            point = self.ag[eps, ends] if self.score_on == "reached" else self.subgoal[eps, rows]
+            ends = self.end_tick(row_ep, self.segment[row_ep, rows])
+            point = self.ag[row_ep, ends] if self.score_on == "reached" else self.subgoal[row_ep, rows]
             goals = np.broadcast_to(goal[:, None], point.shape)
             g, o = goal.shape[-1], self.obs.shape[-1]
-            obs = self.obs[eps, rows].reshape(-1, o)
+            obs = self.obs[row_ep, rows].reshape(-1, o)
             scored = self.reward_fn(point.reshape(-1, g), goals.reshape(-1, g), obs=obs)
             rewards = np.asarray(scored, np.float32).reshape(rows.shape)
             rewards[:, 0] = np.where(fixed, self.reward[ep, row], rewards[:, 0])
