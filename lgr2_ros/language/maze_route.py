@@ -69,10 +69,28 @@ class Mazes:
         upper = np.argmax(col_free & ~below & (rows[None] != wall_row[:, None]), axis=1)
         lgate = np.argmax(row_free & left, axis=1)
         rgate = np.argmax(row_free & ~left & (cols[None] != wall_col[:, None]), axis=1)
-        cycle = [(lower, wall_col), (wall_row, rgate), (upper, wall_col), (wall_row, lgate)]
-        gates = np.stack([cell_center(r, c, w, h) for r, c in cycle], axis=1)
-        walls = cell_center(wall_row, wall_col, w, h)  # (N, 2): the crossing of the two wall lines
-        return cls(grid=grid, wall_x=walls[:, 0], wall_y=walls[:, 1], gates=gates)
+        # The gates in cycle order, then the crossing of the two wall lines, in one conversion.
+        centres = cell_center(
+            np.stack([lower, wall_row, upper, wall_row, wall_row], axis=1),
+            np.stack([wall_col, rgate, wall_col, lgate, wall_col], axis=1),
+            w,
+            h,
+        )
+        return cls(grid=grid, wall_x=centres[:, 4, 0], wall_y=centres[:, 4, 1], gates=centres[:, :4])
+
+    def four_room(self) -> np.ndarray:
+        """(N,) bool: the grid is exactly the two wall lines and four gates read from it. The
+        reading takes the fullest column and row, so any grid yields numbers; this tells a layout
+        of the generator's form from an empty, corrupt or differently built grid."""
+        n, h, w = self.grid.shape
+        rows, cols = cell_of(self.wall_x, self.wall_y, w, h)
+        expected = np.zeros_like(self.grid)
+        idx = np.arange(n)
+        expected[idx, :, cols] = True
+        expected[idx, rows, :] = True
+        gate_rows, gate_cols = cell_of(self.gates[..., 0], self.gates[..., 1], w, h)
+        expected[idx[:, None], gate_rows, gate_cols] = False
+        return (expected == self.grid).all(axis=(1, 2))
 
     def room(self, p: np.ndarray) -> np.ndarray:
         """(N,) room index on the cycle: 0 BL, 1 BR, 2 TR, 3 TL (a gate point: the side it leans to)."""

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import yaml
 
+from lgr2_ros.rl.obs_encoding import ENCODINGS
+
 
 @dataclass
 class Config:
@@ -47,6 +49,9 @@ class Config:
     clip_obs: float = 200.0
     norm_eps: float = 0.01
     norm_clip: float = 5.0
+    # what the networks see of the observation (obs_encoding.py): "raw", or "maze_layout" (wall
+    # lines and gate centres in place of the maze's wall cells)
+    obs_encoding: str = "raw"
     # exploration
     random_eps: float = 0.2
     noise_eps: float = 0.0
@@ -139,6 +144,8 @@ def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
         raise ValueError(f"unknown config keys {unknown}")
     if not 0.0 <= float(values.get("demo_start_prob", 0.0)) <= 1.0:
         raise ValueError(f"demo_start_prob must be in [0, 1], got {values['demo_start_prob']!r}")
+    if values.get("obs_encoding", "raw") not in ENCODINGS:
+        raise ValueError(f"obs_encoding must be one of {list(ENCODINGS)}, got {values['obs_encoding']!r}")
     if values.get("bf16", "auto") not in (True, False, "auto"):
         raise ValueError(f"bf16 must be true, false or auto, got {values['bf16']!r}")
     return Config(**values)

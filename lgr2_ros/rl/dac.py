@@ -123,6 +123,11 @@ class DAC(Algorithm):
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         super().__init__(env, task, cfg, seed)
+        if cfg.obs_encoding != "raw":
+            raise ValueError(
+                f"dac takes the raw observation (obs_encoding raw), got {cfg.obs_encoding!r}: its absorbing "
+                "states are all-zero observations, which have no maze layout to encode"
+            )
         self.gp_weight = float(cfg.extra.get("gp_weight", 10.0))
         self.rng = np.random.default_rng(seed)
         # D's logit is an unbounded reward: no [-1/(1-gamma), 0] target clip.

@@ -675,6 +675,7 @@ class Hierarchical(Algorithm):
             "goal_dim": agent.goal_dim,
             "act_dim": agent.act_dim,
             "network": {"hidden": cfg.hidden, "layers": cfg.layers, "activation": cfg.activation},
+            "obs_encoding": agent.encoding.name,
             "normalizer": {
                 "obs_mean": agent.obs_norm.mean.tolist(),
                 "obs_std": agent.obs_norm.std.tolist(),

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from lgr2_ros.rl.networks import TanhGaussianActor
+from lgr2_ros.rl.obs_encoding import ObsEncoding
 
 FORMAT = "lgr2_policy"
 VERSION = 1
@@ -120,8 +121,12 @@ class FlatPolicy:
     def __init__(self, meta: dict, actor_state: dict[str, torch.Tensor]) -> None:
         self.meta = meta
         net, norm = meta["network"], meta["normalizer"]
+        try:
+            self.encoding = ObsEncoding(meta.get("obs_encoding", "raw"), int(meta["obs_dim"]))
+        except ValueError as exc:
+            raise PolicyLoadError(str(exc)) from exc
         self.actor = TanhGaussianActor(
-            meta["obs_dim"] + meta["goal_dim"],
+            self.encoding.dim + meta["goal_dim"],
             meta["act_dim"],
             net["hidden"],
             net["layers"],
@@ -147,7 +152,7 @@ class FlatPolicy:
 
     @torch.inference_mode()
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        x = np.concatenate([obs["observation"], obs["desired_goal"]], axis=-1)
+        x = np.concatenate([self.encoding(obs["observation"]), obs["desired_goal"]], axis=-1)
         x = np.clip((np.clip(x, -self.clip_obs, self.clip_obs) - self.mean) / self.std, -self.clip, self.clip)
         a = self.actor.deterministic(torch.as_tensor(x, dtype=torch.float32)).double().numpy()
         return a * self.scale + self.bias

@@ -21,6 +21,7 @@ import torch
 from lgr2_ros.rl.config import Config
 from lgr2_ros.rl.networks import EnsembleCritic, TanhGaussianActor
 from lgr2_ros.rl.normalizer import Normalizer
+from lgr2_ros.rl.obs_encoding import ObsEncoding
 from lgr2_ros.rl.replay import Batch
 
 METRICS = ("critic_loss", "actor_loss", "alpha", "q_mean", "entropy", "bc_loss", "bc_fraction")
@@ -72,9 +73,10 @@ class SACAgent:
         low = np.full(act_dim, -1.0) if action_low is None else np.asarray(action_low, np.float64)
         high = np.full(act_dim, 1.0) if action_high is None else np.asarray(action_high, np.float64)
         self.action_scale, self.action_bias = (high - low) / 2.0, (high + low) / 2.0
-        self.obs_norm = Normalizer(obs_dim, cfg.norm_eps, cfg.norm_clip)
+        self.encoding = ObsEncoding(cfg.obs_encoding, obs_dim)
+        self.obs_norm = Normalizer(self.encoding.dim, cfg.norm_eps, cfg.norm_clip)
         self.goal_norm = Normalizer(goal_dim, cfg.norm_eps, cfg.norm_clip)
-        in_dim = obs_dim + goal_dim
+        in_dim = self.encoding.dim + goal_dim
         self.actor = TanhGaussianActor(in_dim, act_dim, cfg.hidden, cfg.layers, cfg.activation)
         self.critic = EnsembleCritic(in_dim + act_dim, cfg.hidden, cfg.layers, 2, cfg.activation)
         self.critic_target = EnsembleCritic(in_dim + act_dim, cfg.hidden, cfg.layers, 2, cfg.activation)
@@ -106,8 +108,10 @@ class SACAgent:
 
     # ---- inputs -----------------------------------------------------------------------------------
     def inputs(self, obs: np.ndarray | torch.Tensor, goal: np.ndarray | torch.Tensor) -> torch.Tensor:
-        """Network input for batches of obs and goals (arrays or tensors): clipped, normalised, joined."""
-        obs = torch.as_tensor(obs, dtype=torch.float32).clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
+        """Network input for batches of raw obs and goals (arrays or tensors): encoded, clipped,
+        normalised, joined."""
+        obs = torch.as_tensor(self.encoding(obs), dtype=torch.float32)
+        obs = obs.clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
         goal = torch.as_tensor(goal, dtype=torch.float32).clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
         return torch.cat([self.obs_norm.normalize(obs), self.goal_norm.normalize(goal)], dim=-1)
 
@@ -117,7 +121,7 @@ class SACAgent:
         return contextlib.nullcontext()
 
     def update_normalizers(self, obs: np.ndarray, goals: np.ndarray) -> None:
-        self.obs_norm.update(np.clip(obs, -self.cfg.clip_obs, self.cfg.clip_obs))
+        self.obs_norm.update(np.clip(self.encoding(obs), -self.cfg.clip_obs, self.cfg.clip_obs))
         self.goal_norm.update(np.clip(goals, -self.cfg.clip_obs, self.cfg.clip_obs))
 
     @torch.inference_mode()

@@ -137,6 +137,7 @@ class SACHER(Algorithm):
         return {
             **self.task_metadata(),
             "network": {"hidden": cfg.hidden, "layers": cfg.layers, "activation": cfg.activation},
+            "obs_encoding": a.encoding.name,
             "normalizer": {
                 "obs_mean": a.obs_norm.mean.tolist(),
                 "obs_std": a.obs_norm.std.tolist(),
