@@ -316,3 +316,25 @@ def test_high_n_step_reaches_the_higher_replay_with_its_discount() -> None:
             LGR2(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"high_n_step": bad}}), 0)
     with pytest.raises(ValueError, match="one row per segment"):
         HAC(env, "maze", make_config("cpu", {"hidden": 16, "extra": {"high_n_step": 2}}), 0)
+
+
+@pytest.mark.parametrize("algo", ["lgr2", "dac"])
+def test_maze_layout_encoding_trains_and_exports_a_policy_that_encodes_itself(algo: str, tmp_path) -> None:
+    cfg = tiny("maze", obs_encoding="maze_layout")
+    trainer = Trainer("maze", algo, 0, cfg, tmp_path, progress=False, tensorboard=False)
+    trainer.train()
+    assert trainer.algo.updates > 0
+    agents = [trainer.algo.agent] if algo == "dac" else [trainer.algo.high, trainer.algo.low]
+    for agent in agents:  # DAC's states carry the absorbing flag after the 13 encoded numbers
+        assert agent.actor.trunk[0].in_features == 13 + (algo == "dac") + 3
+    env = make_env("maze")
+    policy = load_policy(tmp_path / "policy", env, "maze")
+    meta = json.loads((tmp_path / "policy" / "metadata.json").read_text())
+    levels = [meta] if algo == "dac" else list(meta["levels"].values())
+    assert {lvl["obs_encoding"] for lvl in levels} == {"maze_layout"}
+    live = trainer.algo.eval_policy()
+    for seed in (5, 6):
+        obs, _ = env.reset(seed=seed)
+        policy.reset()
+        live.reset()
+        np.testing.assert_allclose(policy.act(obs), live.act(obs), atol=1e-5)

@@ -116,6 +116,11 @@ def test_policy_loading_fails_clearly(straight, tmp_path: Path) -> None:
         load_policy(folder, task="pick_place")
     with pytest.raises(PolicyLoadError, match="obs_dim"):
         load_policy(folder, env=make_env("FetchReach-v4"))
+    meta = json.loads((folder / "metadata.json").read_text())
+    (folder / "metadata.json").write_text(json.dumps({**meta, "obs_encoding": "maze_layout"}))
+    with pytest.raises(PolicyLoadError, match="needs the maze observation"):
+        load_policy(folder)
+    (folder / "metadata.json").write_text(json.dumps(meta))
     weights = folder / "actor.pt"
     weights.write_bytes(weights.read_bytes()[:-10])
     with pytest.raises(PolicyLoadError, match="checksum"):

@@ -30,6 +30,7 @@ from lgr2_ros.rl import policy_io
 from lgr2_ros.rl.algorithm import Algorithm
 from lgr2_ros.rl.config import Config
 from lgr2_ros.rl.demos import collect_demonstrations, demonstration_metadata, demonstration_weights
+from lgr2_ros.rl.obs_encoding import ObsEncoding
 from lgr2_ros.rl.replay import Batch
 from lgr2_ros.rl.sac import METRICS, SACAgent
 
@@ -123,31 +124,30 @@ class DAC(Algorithm):
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         super().__init__(env, task, cfg, seed)
-        if cfg.obs_encoding != "raw":
-            raise ValueError(
-                f"dac takes the raw observation (obs_encoding raw), got {cfg.obs_encoding!r}: its absorbing "
-                "states are all-zero observations, which have no maze layout to encode"
-            )
         self.gp_weight = float(cfg.extra.get("gp_weight", 10.0))
         self.rng = np.random.default_rng(seed)
+        # Observations are encoded once, when stored: the absorbing state is all zeros *after* the
+        # encoding (a zero wall grid is no layout), so the agent itself sees them as they come.
+        self.encoding = ObsEncoding(cfg.obs_encoding, self.obs_dim)
+        state_dim = self.encoding.dim + 1
         # D's logit is an unbounded reward: no [-1/(1-gamma), 0] target clip.
         self.agent = SACAgent(
-            self.obs_dim + 1,
+            state_dim,
             self.goal_dim,
             self.act_dim,
-            dataclasses.replace(cfg, clip_target=False),
+            dataclasses.replace(cfg, clip_target=False, obs_encoding="raw"),
             self.act_low,
             self.act_high,
         )
-        self.replay = TransitionReplay(cfg.buffer_size, self.obs_dim + 1, self.goal_dim, self.act_dim)
+        self.replay = TransitionReplay(cfg.buffer_size, state_dim, self.goal_dim, self.act_dim)
         self.demo_episodes = collect_demonstrations(env, max(1, cfg.demo_episodes), seed)
         n_demo = sum(d.steps + 1 for d in self.demo_episodes)
-        self.expert = TransitionReplay(n_demo, self.obs_dim + 1, self.goal_dim, self.act_dim)
+        self.expert = TransitionReplay(n_demo, state_dim, self.goal_dim, self.act_dim)
         for d in self.demo_episodes:
-            s, s2 = with_absorbing(d.obs, terminated=False)
+            s, s2 = with_absorbing(self.encoding(d.obs), terminated=False)
             self.expert.add(s, d.goal, d.action, s2)
             self.agent.update_normalizers(s, np.concatenate([d.goal, d.ag]))
-        self.disc = Discriminator(self.obs_dim + 1 + self.goal_dim + self.act_dim, cfg.hidden, 2)
+        self.disc = Discriminator(state_dim + self.goal_dim + self.act_dim, cfg.hidden, 2)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.critic_lr)
 
     @property
@@ -156,7 +156,9 @@ class DAC(Algorithm):
 
     # ---- acting -----------------------------------------------------------------------------------
     def flagged(self, obs: np.ndarray) -> np.ndarray:
-        return np.concatenate([obs, np.zeros((*obs.shape[:-1], 1), obs.dtype)], axis=-1)
+        """Raw observations -> the agent's states: encoded, absorbing flag 0."""
+        enc = self.encoding(obs)
+        return np.concatenate([enc, np.zeros((*enc.shape[:-1], 1), enc.dtype)], axis=-1)
 
     def collect_episode(self, env: gym.Env, seed: int, random_actions: bool) -> dict[str, float]:
         obs, _ = env.reset(seed=seed)
@@ -174,7 +176,7 @@ class DAC(Algorithm):
             total += float(reward)
             if terminated or truncated:
                 break
-        s, s2 = with_absorbing(np.asarray(o, np.float32), bool(terminated))
+        s, s2 = with_absorbing(self.encoding(np.asarray(o, np.float32)), bool(terminated))
         goal, action = np.asarray(g, np.float32), np.asarray(a, np.float32)
         if terminated:
             goal = np.concatenate([goal, goal[-1:]])
@@ -245,7 +247,7 @@ class DAC(Algorithm):
     def folded_actor(self) -> tuple[dict[str, torch.Tensor], np.ndarray, np.ndarray]:
         """The actor without the absorbing-flag input (flag 0 folded into the first bias), and the
         observation normaliser statistics without the flag."""
-        a, f = self.agent, self.obs_dim
+        a, f = self.agent, self.agent.obs_dim - 1
         state = {k: v.detach().clone() for k, v in a.actor.state_dict().items()}
         flag = float(
             np.clip((0.0 - a.obs_norm.mean[f]) / a.obs_norm.std[f], -self.cfg.norm_clip, self.cfg.norm_clip)
@@ -262,6 +264,7 @@ class DAC(Algorithm):
         meta = {
             **self.task_metadata(),
             "network": {"hidden": cfg.hidden, "layers": cfg.layers, "activation": cfg.activation},
+            "obs_encoding": self.encoding.name,
             "normalizer": {
                 "obs_mean": obs_mean.tolist(),
                 "obs_std": obs_std.tolist(),
