@@ -46,6 +46,8 @@ def test_leading_axes_and_tensors_keep_their_form() -> None:
     enc = ObsEncoding("maze_layout", OBS_DIM)
     flat = enc(obs.reshape(6, OBS_DIM))
     np.testing.assert_array_equal(enc(obs), flat.reshape(2, 3, 13))
+    for i in range(6):  # one row at a time (acting) gives the batch's numbers
+        np.testing.assert_array_equal(enc(obs.reshape(6, OBS_DIM)[i]), flat[i])
     t = enc(torch.from_numpy(obs))
     assert isinstance(t, torch.Tensor)
     np.testing.assert_array_equal(t.numpy(), flat.reshape(2, 3, 13))
@@ -67,6 +69,9 @@ def test_a_grid_that_is_not_a_four_room_layout_is_refused_by_row() -> None:
     with pytest.raises(ValueError, match=r"observation row 3 \(of 5; 2 bad\)"):
         ObsEncoding("maze_layout", OBS_DIM)(obs)
     assert Mazes.from_obs(obs).four_room().tolist() == [True, True, True, False, False]
+    for _ in range(2):  # acting on one bad observation refuses it every time, not once
+        with pytest.raises(ValueError, match=r"observation row 0 \(of 1; 1 bad\)"):
+            ObsEncoding("maze_layout", OBS_DIM)(obs[3])
 
 
 def test_only_a_maze_observation_can_be_encoded() -> None:

@@ -15,6 +15,7 @@ the ROS topics keep the raw observation.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,16 +58,32 @@ class ObsEncoding:
         if x.shape[-1] != self.obs_dim:
             raise ValueError(f"expected observations of width {self.obs_dim}, got shape {x.shape}")
         flat = x.reshape(-1, self.obs_dim)
-        mazes = Mazes.from_obs(flat)
-        bad = np.flatnonzero(~mazes.four_room())
-        if bad.size:
-            raise ValueError(
-                f"obs_encoding maze_layout: the wall grid of observation row {int(bad[0])} "
-                f"(of {flat.shape[0]}; {bad.size} bad) is not a four-room layout of one wall column, "
-                "one wall row and four gates"
-            )
-        lines = np.stack([mazes.wall_x, mazes.wall_y], axis=1)
-        layout = np.concatenate([lines, mazes.gates.reshape(-1, 8)], axis=1)
-        out = np.concatenate([flat[:, :GRID_START], layout.astype(np.float32)], axis=1)
-        out = out.reshape(*x.shape[:-1], self.dim)
+        # acting sees one episode's grid tick after tick: remembered; batches are parsed in one pass
+        one = flat.shape[0] == 1
+        layout = _one_layout(flat[0, GRID_START:].tobytes())[None] if one else _layouts(flat)
+        out = np.concatenate([flat[:, :GRID_START], layout], axis=1).reshape(*x.shape[:-1], self.dim)
         return torch.from_numpy(out) if isinstance(obs, torch.Tensor) else out
+
+
+def _layouts(flat: np.ndarray) -> np.ndarray:
+    """(N, 10) float32 wall lines and gates of maze observations (N, obs_dim); bad grids raise."""
+    mazes = Mazes.from_obs(flat)
+    bad = np.flatnonzero(~mazes.four_room())
+    if bad.size:
+        raise ValueError(
+            f"obs_encoding maze_layout: the wall grid of observation row {int(bad[0])} "
+            f"(of {flat.shape[0]}; {bad.size} bad) is not a four-room layout of one wall column, "
+            "one wall row and four gates"
+        )
+    lines = np.stack([mazes.wall_x, mazes.wall_y], axis=1)
+    return np.concatenate([lines, mazes.gates.reshape(-1, 8)], axis=1).astype(np.float32)
+
+
+@functools.lru_cache(maxsize=64)
+def _one_layout(grid: bytes) -> np.ndarray:
+    """``_layouts`` of one float32 grid, remembered: a policy acting tick by tick sees the same
+    layout for a whole episode, and parsing it costs more than the actor's forward pass."""
+    cells = np.frombuffer(grid, np.float32)
+    out = _layouts(np.concatenate([np.zeros(GRID_START, np.float32), cells])[None])[0]
+    out.flags.writeable = False
+    return out
