@@ -48,3 +48,11 @@ def test_shipped_pick_place_policies_deliver_the_block(algo: str) -> None:
     policy = load_policy(POLICIES / "pick_place" / algo, env=env, task="pick_place")
     result = evaluate(env, policy, episodes=20, seed=2_000_000)
     assert result["success_rate"] >= 0.8
+
+
+def test_shipped_maze_policy_crosses_the_rooms() -> None:
+    """LGR2 with the maze_layout encoding: 0.99 on 100 fresh episodes when shipped; 20 of them here."""
+    env = make_env("maze")
+    policy = load_policy(POLICIES / "maze" / "lgr2", env=env, task="maze")
+    result = evaluate(env, policy, episodes=20, seed=2_000_000)
+    assert result["success_rate"] >= 0.8
