@@ -27,6 +27,15 @@ GRID_START = 3  # the wall grid follows the gripper xyz in the maze observation
 _LOS_SAMPLES = 48  # points tested on a segment: 2 cm apart over the grid's 0.74 m diagonal
 
 
+def grid_side(width: int) -> int:
+    """The wall grid's side in a maze observation of ``width`` numbers (gripper xyz + side**2 cells)."""
+    cells = width - GRID_START
+    side = round(float(np.sqrt(max(cells, 0))))
+    if side < 5 or side * side != cells:
+        raise ValueError(f"a maze observation is gripper xyz + a square wall grid; got {width} numbers")
+    return side
+
+
 @dataclass(frozen=True)
 class Mazes:
     """N layouts as arrays: ``grid`` (N, H, W) walls, wall centre lines, gate centres (N, 4, 2)."""
@@ -45,12 +54,7 @@ class Mazes:
     def from_obs(cls, obs: np.ndarray) -> Mazes:
         """Layouts from maze observations (..., 3 + H*W), square grids; leading axes flattened."""
         obs = np.asarray(obs)
-        cells = obs.shape[-1] - GRID_START
-        side = round(float(np.sqrt(max(cells, 0))))
-        if side < 5 or side * side != cells:
-            raise ValueError(
-                f"a maze observation is gripper xyz + a square wall grid; got {obs.shape[-1]} numbers"
-            )
+        side = grid_side(obs.shape[-1])
         return cls.from_grids(obs.reshape(-1, obs.shape[-1])[:, GRID_START:].reshape(-1, side, side))
 
     @classmethod

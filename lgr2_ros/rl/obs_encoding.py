@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from lgr2_ros.language.maze_route import GRID_START, Mazes
+from lgr2_ros.language.maze_route import GRID_START, Mazes, grid_side
 
 ENCODINGS = ("raw", "maze_layout")
 _LAYOUT_FEATURES = 2 + 4 * 2  # wall_x, wall_y, four gate centres (x, y)
@@ -38,13 +38,10 @@ class ObsEncoding:
         if self.name not in ENCODINGS:
             raise ValueError(f"unknown obs_encoding {self.name!r}; choose from {list(ENCODINGS)}")
         if self.name == "maze_layout":
-            cells = self.obs_dim - GRID_START
-            side = round(float(np.sqrt(max(cells, 0))))
-            if side < 5 or side * side != cells:
-                raise ValueError(
-                    "obs_encoding maze_layout needs the maze observation (gripper xyz + a square "
-                    f"wall grid of at least 5 x 5); this task's observation has {self.obs_dim} numbers"
-                )
+            try:
+                grid_side(self.obs_dim)
+            except ValueError as exc:
+                raise ValueError(f"obs_encoding maze_layout needs the maze observation: {exc}") from exc
 
     @property
     def dim(self) -> int:
