@@ -3,11 +3,13 @@
 The reward used for learning is a plug-in ``reward_fn(achieved, goal, obs=)``: the task's
 sparse reward by default, r_phi for the L2R baseline. Exploration follows appendix A.1:
 a uniformly random action with probability ``random_eps``, otherwise the SAC sample plus
-Gaussian noise of std ``noise_eps``.
+Gaussian noise of std ``noise_eps``; with ``goal_explore_eps`` it also acts toward random goals
+for k ticks at a time, as a hierarchy's random subgoals do (``goal_exploration``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import ClassVar
 
@@ -25,6 +27,7 @@ from lgr2_ros.rl.demos import (
     demonstration_metadata,
     demonstration_weights,
 )
+from lgr2_ros.rl.goal_exploration import GoalExploration
 from lgr2_ros.rl.replay import EpisodeReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.rollout import Episode, rollout
 from lgr2_ros.rl.sac import METRICS, SACAgent
@@ -61,6 +64,7 @@ class SACHER(Algorithm):
         self.horizon = horizon(env)
         self.reward_fn = reward_fn or env_reward_fn(env)
         self.rng = np.random.default_rng(seed)
+        self.goal_explore = GoalExploration.from_config(cfg, env, self.horizon)
         self.agent = SACAgent(
             self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high, reward_low
         )
@@ -99,7 +103,13 @@ class SACHER(Algorithm):
         return self.rng.uniform(self.act_low, self.act_high)
 
     def collect_episode(self, env: gym.Env, seed: int, random_actions: bool) -> dict[str, float]:
-        ep = rollout(env, self._uniform if random_actions else self._explore, seed)
+        act = self._uniform if random_actions else self._explore
+        if self.goal_explore is None:
+            ep = rollout(env, act, seed)
+        else:
+            act, goals = self.goal_explore.wrap(act, self.rng, warmup=random_actions)
+            ep = rollout(env, act, seed)
+            ep = dataclasses.replace(ep, goal=np.asarray(goals, np.float32))
         self.replay.add_episode(ep.obs, ep.ag, ep.goal, ep.action)
         self.agent.update_normalizers(ep.obs, np.concatenate([ep.goal, ep.ag]))
         return {"steps": ep.steps, "success": ep.success, "return": ep.reward}
