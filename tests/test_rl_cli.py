@@ -78,6 +78,16 @@ def test_train_evaluate_plot(tmp_path: Path, capsys) -> None:
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.parametrize(
+    ("algo", "extra", "message"),
+    [("l2r", "{goal_explore_eps: 2}", "goal_explore_eps must lie in"), ("lgr2", "{k: 0}", "k=0 must lie in")],
+)
+def test_train_refuses_a_bad_algorithm_option(tmp_path: Path, algo: str, extra: str, message: str) -> None:
+    args = ["train", "--task", "maze", "--algo", algo, "--steps", "10", "--out", str(tmp_path), *TINY]
+    with pytest.raises(SystemExit, match=f"lgr2 train: {message}"):
+        main([*args, "--set", f"extra={extra}"])
+
+
 def test_evaluate_reports_a_broken_policy(tmp_path: Path, capsys) -> None:
     assert main(["evaluate", "--policy", str(tmp_path), "--episodes", "1"]) == 2
     assert "no metadata.json" in capsys.readouterr().err

@@ -85,16 +85,19 @@ def run(args: argparse.Namespace) -> int:
         def factory():
             return graph_env(args.task, start_bridge=not args.no_bridge, log_dir=str(out / "ros_logs"))
 
-    trainer = Trainer(
-        args.task,
-        args.algo,
-        args.seed,
-        cfg,
-        out,
-        progress=not args.no_progress,
-        tensorboard=not args.no_tensorboard,
-        env_factory=factory,
-    )
+    try:  # an option the algorithm refuses (a bad k, goal_explore_eps, ...) is a usage error
+        trainer = Trainer(
+            args.task,
+            args.algo,
+            args.seed,
+            cfg,
+            out,
+            progress=not args.no_progress,
+            tensorboard=not args.no_tensorboard,
+            env_factory=factory,
+        )
+    except ValueError as e:
+        raise SystemExit(f"lgr2 train: {e}") from e
     try:
         result = trainer.train()
     finally:
