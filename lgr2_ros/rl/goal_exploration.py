@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 from lgr2_ros.rl.config import Config
+from lgr2_ros.rl.tasks import default_k
 
 Act = Callable[[dict[str, np.ndarray]], np.ndarray]
 
@@ -38,7 +39,7 @@ class GoalExploration:
         eps = cfg.extra.get("goal_explore_eps", 0.0)
         if isinstance(eps, bool) or not isinstance(eps, float | int) or not 0.0 <= eps <= 1.0:
             raise ValueError(f"goal_explore_eps must lie in [0, 1], got {eps!r}")
-        k = cfg.extra.get("goal_explore_k", round(horizon_steps**0.5))
+        k = cfg.extra.get("goal_explore_k", default_k(horizon_steps))
         if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= horizon_steps:
             raise ValueError(f"goal_explore_k must be a whole number in 1..{horizon_steps}, got {k!r}")
         if eps == 0.0:

@@ -47,7 +47,7 @@ from lgr2_ros.rl.high_replay import SCORE_ON, HighReplay, HighRows
 from lgr2_ros.rl.replay import EpisodeReplay, FinalGoalReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.rollout import Episode
 from lgr2_ros.rl.sac import METRICS, SACAgent
-from lgr2_ros.rl.tasks import horizon
+from lgr2_ros.rl.tasks import default_k, horizon
 
 KIND = "hierarchical"
 
@@ -99,7 +99,7 @@ class HierOptions:
         if unknown:
             raise ValueError(f"unknown hierarchy options in cfg.extra: {unknown}; known: {sorted(names)}")
         values = {k: v for k, v in cfg.extra.items() if k in names}
-        values.setdefault("k", round(horizon_steps**0.5))
+        values.setdefault("k", default_k(horizon_steps))
         opts = cls(**values)
         if not 1 <= opts.k <= horizon_steps:
             raise ValueError(f"k={opts.k} must lie in 1..{horizon_steps} (the episode length)")

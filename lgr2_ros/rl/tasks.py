@@ -36,3 +36,9 @@ def horizon(env: gym.Env) -> int:
     if not steps:
         raise ValueError(f"{env} has no TimeLimit; the episode replay buffer needs a fixed horizon")
     return int(steps)
+
+
+def default_k(horizon_steps: int) -> int:
+    """Ticks per subgoal when none is given: round(sqrt(horizon)), DESIGN.md section 4 (maze 15,
+    pick_place 7, bin 8, kitchen 17), so both levels face horizons of about sqrt(horizon) decisions."""
+    return round(horizon_steps**0.5)
