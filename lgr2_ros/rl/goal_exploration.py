@@ -51,13 +51,14 @@ class GoalExploration:
     def wrap(self, act: Act, rng: np.random.Generator, warmup: bool) -> tuple[Act, list[np.ndarray]]:
         """``act`` conditioned on the explored goals, and the list it fills with the goal of every tick."""
         used: list[np.ndarray] = []
-        goal: list[np.ndarray | None] = [None]
+        drawn: np.ndarray | None = None
 
         def explored(obs: dict[str, np.ndarray]) -> np.ndarray:
+            nonlocal drawn
             if len(used) % self.k == 0:
                 draw = warmup or rng.random() < self.eps
-                goal[0] = rng.uniform(self.low, self.high).astype(np.float32) if draw else None
-            g = obs["desired_goal"] if goal[0] is None else goal[0]
+                drawn = rng.uniform(self.low, self.high).astype(np.float32) if draw else None
+            g = obs["desired_goal"] if drawn is None else drawn
             used.append(g)
             return act({**obs, "desired_goal": g})
 

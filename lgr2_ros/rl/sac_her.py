@@ -103,12 +103,11 @@ class SACHER(Algorithm):
         return self.rng.uniform(self.act_low, self.act_high)
 
     def collect_episode(self, env: gym.Env, seed: int, random_actions: bool) -> dict[str, float]:
-        act = self._uniform if random_actions else self._explore
-        if self.goal_explore is None:
-            ep = rollout(env, act, seed)
-        else:
+        act, goals = self._uniform if random_actions else self._explore, None
+        if self.goal_explore is not None:
             act, goals = self.goal_explore.wrap(act, self.rng, warmup=random_actions)
-            ep = rollout(env, act, seed)
+        ep = rollout(env, act, seed)
+        if goals is not None:  # the goals the actor was conditioned on, not g*
             ep = dataclasses.replace(ep, goal=np.asarray(goals, np.float32))
         self.replay.add_episode(ep.obs, ep.ag, ep.goal, ep.action)
         self.agent.update_normalizers(ep.obs, np.concatenate([ep.goal, ep.ag]))
