@@ -6,11 +6,11 @@ gives every method the same single scripted demonstration (DAC always uses one; 
 lower level for the hierarchies, at the only level for l2r). Then one ``lgr2 plot`` PNG per
 task and ``<results>/summary.csv`` (final and best success per run, mean subgoal distance
 and reward drift where the method has them). Budget: ``--steps`` environment steps per
-run; ``easy_maze`` is the learning test's maze (30 ticks, 64-wide nets) through
-``hier_bench.train_loop``. ``--set KEY=VALUE`` overrides the config of every run: at the cpu
-preset's UTD 1 the two-level methods train ~70 steps/s alone on one core of an AMX Xeon (bf16
-matmuls; 20-35 when runs share the box); with ``--set utd=0.1`` (the paper's regime: 10 batches
-per episode) ~360 there, so a 300k-step maze run is ~15 min, and ~80-100 on an AVX-512 Xeon
+run; ``easy_maze`` is the learning test's maze (30 ticks, 64-wide nets, one episode per
+cycle). ``--set KEY=VALUE`` overrides the config of every run: at the cpu preset's UTD 1 the
+two-level methods train ~70 steps/s alone on one core of an AMX Xeon (bf16 matmuls; 20-35
+when runs share the box); with ``--set utd=0.1`` (the paper's regime: 10 batches per episode)
+~360 there, so a 300k-step maze run is ~15 min, and ~80-100 on an AVX-512 Xeon
 without bf16 units (fp32), ~1 h. Run slices with --algos/--tasks/--seeds (resumable) and
 ``--jobs`` processes; ``--report`` rebuilds the summary and figures from the runs (success and
 final goal distance vs steps per task, the HER ablation). ``--fresh N`` also evaluates every
@@ -35,8 +35,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from lgr2_ros.rl.config import parse_overrides
-from lgr2_ros.rl.seeds import HELD_OUT_SEED
+from lgr2_ros.rl.core.config import parse_overrides
+from lgr2_ros.rl.core.seeds import HELD_OUT_SEED
 
 METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
 TASKS = ("maze", "pick_place")
@@ -67,11 +67,9 @@ def run_dir(root: Path, task: str, spec: str, seed: int) -> Path:
 def train(task: str, spec: str, seed: int, steps: int, preset: str, runs: Path, overrides: dict) -> dict:
     import torch
 
-    from lgr2_ros.rl.config import make_config
-    from lgr2_ros.rl.hier_bench import register
-    from lgr2_ros.rl.trainer import Trainer
+    from lgr2_ros.rl.core.config import make_config
+    from lgr2_ros.rl.training.trainer import Trainer
 
-    register()
     torch.set_num_threads(1)
     algo, options = parse_method(spec)
     cfg = make_config(
@@ -92,24 +90,24 @@ def train(task: str, spec: str, seed: int, steps: int, preset: str, runs: Path, 
 
 
 def train_easy(spec: str, seed: int, steps: int, runs: Path) -> dict:
-    """The easy maze (``hier_bench.EasyMaze``) with the learning test's settings, for every method."""
+    """The easy maze (the registered ``easy_maze`` task) with the learning test's settings, for every
+    method: one episode per cycle, an evaluation every 600 steps."""
     import torch
 
-    from lgr2_ros.rl.algorithm import algorithm_class
-    from lgr2_ros.rl.config import make_config
-    from lgr2_ros.rl.hier_bench import easy_maze, register, train_loop
+    from lgr2_ros.rl.core.config import make_config
+    from lgr2_ros.rl.training.trainer import Trainer
 
-    register()
     torch.set_num_threads(1)
-    torch.manual_seed(seed)
     algo, options = parse_method(spec)
     hierarchical = algo not in ("dac", "l2r")
     extra = {"k": 5, "high_updates_ratio": 0.5, **options} if hierarchical else options
-    cfg = make_config("cpu", {**EASY, "total_steps": steps, "extra": extra})
-    env, eval_env = easy_maze(), easy_maze()
-    out = run_dir(runs, "easy_maze", spec, seed) / "metrics.csv"
-    train_loop(algorithm_class(algo)(env, "maze", cfg, seed), env, eval_env, seed, steps, 600, csv_path=out)
-    return summarise(out, "easy_maze", spec, seed)
+    cfg = make_config(
+        "cpu",
+        {**EASY, "total_steps": steps, "eval_every_steps": 600, "episodes_per_cycle": 1, "extra": extra},
+    )
+    out = run_dir(runs, "easy_maze", spec, seed)
+    Trainer("easy_maze", algo, seed, cfg, out, progress=False, tensorboard=False).train()
+    return summarise(out / "metrics.csv", "easy_maze", spec, seed)
 
 
 def last_step(path: Path) -> int | None:
@@ -146,9 +144,10 @@ def fresh_success(run: Path, task: str, episodes: int) -> float:
 
     Cached in ``<run>/fresh.json`` under the policy's metadata digest (which covers its weights'
     digests), so a report re-evaluates only policies that changed."""
-    from lgr2_ros.rl.evaluation import evaluate
-    from lgr2_ros.rl.policy_io import load_policy, sha256
-    from lgr2_ros.rl.tasks import make_env
+    from lgr2_ros.envs import make as make_env
+    from lgr2_ros.rl.algos.registry import load_policy
+    from lgr2_ros.rl.core.evaluation import evaluate
+    from lgr2_ros.rl.core.policy_io import sha256
 
     key = f"{sha256(run / 'policy' / 'metadata.json')}:{episodes}:{HELD_OUT_SEED}"
     cache_path = run / "fresh.json"
@@ -318,8 +317,6 @@ def main() -> None:
         help="also evaluate each finished run's policy on N held-out episodes (column fresh_success)",
     )
     args = p.parse_args()
-    if args.fresh and "easy_maze" in args.tasks:
-        p.error("--fresh evaluates registered tasks; easy_maze is built by hier_bench, not make_env")
     runs, results = Path(args.runs), Path(args.results)
     overrides = parse_overrides(args.set)
     for spec in args.algos:

@@ -28,13 +28,13 @@ import numpy as np
 import torch
 from hier_diagnose import emit
 
-from lgr2_ros.language.maze_route import Mazes
-from lgr2_ros.rl.algorithm import algorithm_class
-from lgr2_ros.rl.config import load_config
-from lgr2_ros.rl.hierarchy import Hierarchical
-from lgr2_ros.rl.seeds import EVAL_SEED
-from lgr2_ros.rl.tasks import make_env
-from lgr2_ros.rl.trainer import CHECKPOINT
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.algos.hierarchy import Hierarchical
+from lgr2_ros.rl.algos.registry import algorithm_class
+from lgr2_ros.rl.core.config import load_config
+from lgr2_ros.rl.core.seeds import EVAL_SEED
+from lgr2_ros.rl.training.trainer import CHECKPOINT
+from lgr2_ros.world.maze_route import Mazes
 
 LOGP_DRAWS = 64  # policy samples per state for E[logp]
 

@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from lgr2_ros.language.maze_route import Mazes
-from lgr2_ros.rl import hierarchy, policy_io
-from lgr2_ros.rl.evaluation import run_episode
-from lgr2_ros.rl.seeds import EVAL_SEED
-from lgr2_ros.rl.tasks import make_env
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.algos import hierarchy, registry
+from lgr2_ros.rl.core.evaluation import run_episode
+from lgr2_ros.rl.core.seeds import EVAL_SEED
+from lgr2_ros.world.maze_route import Mazes
 
 BINS = (0.0, 0.05, 0.1, 0.2, 0.4, np.inf)
 
@@ -86,7 +86,7 @@ def hop_summary(asked: np.ndarray, missed: np.ndarray, eps: float) -> dict:
 
 def diagnose(folder: Path, task: str, episodes: int) -> dict:
     env = make_env(task)
-    policy = policy_io.load_policy(folder, env=env, task=task)
+    policy = registry.load_policy(folder, env=env, task=task)
     two_level = isinstance(policy, hierarchy.HierarchicalPolicy)
     eps = float(env.unwrapped.distance_threshold)
     maze = task == "maze"

@@ -23,7 +23,7 @@ import torch
 from hier_critic import load_run
 from hier_diagnose import emit
 
-from lgr2_ros.language.maze_route import Mazes
+from lgr2_ros.world.maze_route import Mazes
 
 
 def counts(walls: np.ndarray, arrived: np.ndarray, segments: np.ndarray, left: np.ndarray) -> dict:

@@ -13,15 +13,14 @@ from __future__ import annotations
 
 import argparse
 import csv
+import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.hier_bench import easy_maze, train_loop
-from lgr2_ros.rl.lgr2 import LGR2
-from lgr2_ros.rl.tasks import make_env
+from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.training.trainer import METRICS_CSV, Trainer
 
 EASY = {"hidden": 64, "batch_size": 128, "warmup_steps": 300}
 PICK = {"hidden": 128, "batch_size": 256, "warmup_steps": 1000, "demo_episodes": 1}
@@ -29,29 +28,33 @@ PICK = {"hidden": 128, "batch_size": 256, "warmup_steps": 1000, "demo_episodes":
 
 def run(task: str, rphi_on: str, seed: int, steps: int, out: Path) -> dict:
     torch.set_num_threads(1)
-    torch.manual_seed(seed)
     if task == "easy_maze":
-        env, eval_env = easy_maze(), easy_maze()
-        cfg = make_config("cpu", {**EASY, "extra": {"k": 5, "rphi_on": rphi_on, "high_updates_ratio": 0.5}})
-        task_name, eval_every = "maze", 600
+        base, extra, eval_every = EASY, {"k": 5}, 600
     else:
-        env, eval_env = make_env(task), make_env(task)
-        cfg = make_config("cpu", {**PICK, "extra": {"rphi_on": rphi_on, "high_updates_ratio": 0.5}})
-        task_name, eval_every = task, max(steps // 8, 500)
-    algo = LGR2(env, task_name, cfg, seed)
-    path = out / task / rphi_on / f"seed{seed}" / "metrics.csv"
-    rows = train_loop(algo, env, eval_env, seed, steps, eval_every, csv_path=path)
+        base, extra, eval_every = PICK, {}, max(steps // 8, 500)
+    schedule = {"total_steps": steps, "eval_every_steps": eval_every, "episodes_per_cycle": 1}
+    extra |= {"rphi_on": rphi_on, "high_updates_ratio": 0.5}
+    cfg = make_config("cpu", {**base, **schedule, "extra": extra})
+    folder = out / task / rphi_on / f"seed{seed}"
+    t0 = time.perf_counter()
+    Trainer(task, "lgr2", seed, cfg, folder, progress=False, tensorboard=False).train()
+    seconds = round(time.perf_counter() - t0, 1)
+    with (folder / METRICS_CSV).open(newline="") as f:
+        rows = [
+            {k: float(v) if v not in ("", None) else float("nan") for k, v in r.items()}
+            for r in csv.DictReader(f)
+        ]
     success = np.array([r["eval/success_rate"] for r in rows])
     hit = np.flatnonzero(success >= 0.8)
     return {
         "task": task,
         "rphi_on": rphi_on,
         "seed": seed,
-        "steps": rows[-1]["step"],
-        "seconds": rows[-1]["seconds"],
+        "steps": int(rows[-1]["step"]),
+        "seconds": seconds,
         "final_success": success[-1],
         "best_success": success.max(),
-        "steps_to_0.8": rows[hit[0]]["step"] if hit.size else "",
+        "steps_to_0.8": int(rows[hit[0]]["step"]) if hit.size else "",
         "final_subgoal_distance": round(rows[-1].get("train/subgoal_distance", float("nan")), 4),
     }
 

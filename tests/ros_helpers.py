@@ -22,7 +22,7 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 
 def _interrupt_with_parent() -> None:
-    from lgr2_ros.bringup import _interrupt_with_parent as pdeathsig
+    from lgr2_ros.graph.supervisor import _interrupt_with_parent as pdeathsig
 
     pdeathsig()
 

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.demo_starts import DemoStarts, demo_starts
-from lgr2_ros.rl.demos import collect_demonstrations
-from lgr2_ros.rl.policy_io import load_policy
-from lgr2_ros.rl.tasks import make_env
-from lgr2_ros.rl.trainer import Trainer
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.algos.demos import collect_demonstrations
+from lgr2_ros.rl.algos.registry import load_policy
+from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.training.demo_starts import DemoStarts, demo_starts
+from lgr2_ros.rl.training.trainer import Trainer
 
 
 @pytest.fixture(scope="module")

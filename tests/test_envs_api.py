@@ -10,8 +10,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import lgr2_ros.envs as lgr2_envs
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.experts import make_expert
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.tasks import TASKS
 
 FETCH_TASKS = ["maze", "pick_place", "bin", "reach"]
 
@@ -25,7 +26,7 @@ def env(request):
 
 def test_ids_are_registered_for_gymnasium_make() -> None:
     for task in ("maze", "pick_place", "bin", "kitchen"):
-        assert lgr2_envs.TASKS[task][0] in gym.registry
+        assert TASKS[task].gym_id in gym.registry
     e = gym.make("lgr2/PickPlace-v0", width=32, height=24)
     assert e.spec.max_episode_steps == 49
     e.close()

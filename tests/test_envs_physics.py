@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.maze import MazeEnv
-from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.envs.pick_place import PickPlaceEnv
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import MazeLayout
 
 OPEN, CLOSED = 1.0, -1.0
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.goal_exploration import GoalExploration
-from lgr2_ros.rl.l2r import L2R
-from lgr2_ros.rl.tasks import make_env
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.algos.goal_exploration import GoalExploration
+from lgr2_ros.rl.algos.l2r import L2R
+from lgr2_ros.rl.core.config import make_config
 
 LOW = np.array([1.0, 0.4, 0.42], np.float32)
 HIGH = np.array([1.6, 1.1, 0.42], np.float32)

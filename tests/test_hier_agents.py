@@ -9,23 +9,21 @@ import numpy as np
 import pytest
 import torch
 
-from lgr2_ros.language.maze_route import Mazes
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.dac import DAC, with_absorbing
-from lgr2_ros.rl.evaluation import run_episode
-from lgr2_ros.rl.hac import HAC
-from lgr2_ros.rl.hier_bench import HIER_ALGORITHMS, easy_maze, register
-from lgr2_ros.rl.hierarchy import HierarchicalPolicy, SubgoalSpace
-from lgr2_ros.rl.lgr2 import LGR2
-from lgr2_ros.rl.policy_io import load_policy
-from lgr2_ros.rl.replay import FinalGoalReplay
-from lgr2_ros.rl.tasks import horizon, make_env
-from lgr2_ros.rl.trainer import Trainer
+from lgr2_ros.envs import horizon
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.algos.dac import DAC, with_absorbing
+from lgr2_ros.rl.algos.hac import HAC
+from lgr2_ros.rl.algos.hierarchy import HierarchicalPolicy, SubgoalSpace
+from lgr2_ros.rl.algos.lgr2 import LGR2
+from lgr2_ros.rl.algos.registry import load_policy
+from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.core.evaluation import run_episode
+from lgr2_ros.rl.core.replay import FinalGoalReplay
+from lgr2_ros.rl.training.trainer import Trainer
+from lgr2_ros.world.maze_route import Mazes
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-
-register()
 
 CASES = [
     ("lgr2", "maze"),
@@ -86,9 +84,9 @@ def test_trains_and_exports_a_loadable_policy(algo: str, task: str, tmp_path) ->
 
 
 def test_registry_lists_every_algorithm() -> None:
-    from lgr2_ros.rl.algorithm import ALGORITHMS, algorithm_class
+    from lgr2_ros.rl.algos.registry import ALGORITHMS, algorithm_class
 
-    assert set(HIER_ALGORITHMS) <= set(ALGORITHMS)
+    assert {"lgr2", "lgr2_no_her", "hier", "hac", "dac"} <= set(ALGORITHMS)
     assert algorithm_class("lgr2") is LGR2
 
 
@@ -98,7 +96,7 @@ def test_subgoals_stay_inside_the_bounds() -> None:
     g = space.subgoal(np.array([[9.0, -9.0], [1.2, 0.7]]))
     np.testing.assert_array_equal(g, [[1.5, 0.5, 0.42], [1.2, 0.7, 0.42]])
     np.testing.assert_array_equal(space.action(g), g[:, :2])
-    env = easy_maze()
+    env = make_env("easy_maze")
     algo = LGR2(env, "maze", make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": 5}}), 0)
     with torch.no_grad():
         for p in algo.high.actor.parameters():
@@ -131,7 +129,7 @@ def test_relative_subgoals_stay_within_reach_of_the_segment_start(tmp_path) -> N
         space.subgoal(np.zeros(2))
     with pytest.raises(ValueError, match="radius must be > 0"):
         SubgoalSpace(space.low, space.high, radius=0.0)
-    env = easy_maze()
+    env = make_env("easy_maze")
     cfg = make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": 5, "subgoal_radius": 0.06}})
     algo = LGR2(env, "maze", cfg, 0)
     ep, _ = algo.run_episode(env, 0, random_actions=False)

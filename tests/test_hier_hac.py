@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.hac import HAC
-from lgr2_ros.rl.hier_bench import easy_maze
-from lgr2_ros.rl.hierarchy import HierEpisode
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.algos.hac import HAC
+from lgr2_ros.rl.algos.hierarchy import HierEpisode
+from lgr2_ros.rl.core.config import make_config
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -18,7 +18,7 @@ K = 5
 
 @pytest.fixture(scope="module")
 def hac() -> HAC:
-    env = easy_maze(3 * K)
+    env = make_env("easy_maze", max_episode_steps=3 * K)
     return HAC(env, "maze", make_config("cpu", {"hidden": 16, "layers": 2, "extra": {"k": K}}), 0)
 
 

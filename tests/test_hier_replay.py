@@ -6,13 +6,12 @@ import numpy as np
 import pytest
 import torch
 
-from lgr2_ros.language import RewardParams, translate
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.hier import HIER
-from lgr2_ros.rl.hier_bench import easy_maze
-from lgr2_ros.rl.high_replay import HighReplay, HighRows
-from lgr2_ros.rl.lgr2 import LGR2, LGR2NoHER
-from lgr2_ros.rl.tasks import make_env
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.language import RewardFunction, RewardParams, translate
+from lgr2_ros.rl.algos.hier import HIER
+from lgr2_ros.rl.algos.lgr2 import LGR2, LGR2NoHER
+from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.core.high_replay import HighReplay, HighRows
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -162,8 +161,8 @@ def test_higher_level_rewards_do_not_depend_on_the_lower_policy(cls, instruction
 def test_drift_probe_separates_hier_from_lgr2_on_subgoals() -> None:
     """Re-simulating the same stored segments under two lower policies changes HIER's reward
     (the sum of lower rewards) but not LGR2's r_phi of the subgoal."""
-    env = easy_maze()
-    goal = np.asarray(env.goal)
+    env = make_env("easy_maze")
+    goal = np.asarray(env.unwrapped.easy_goal)
 
     def stay(obs: np.ndarray, subgoal: np.ndarray) -> np.ndarray:
         return np.zeros(4)
@@ -195,7 +194,7 @@ def test_lgr2_scores_each_subgoal_from_its_own_segment_start(maze_env) -> None:
     buf = algo.high_replay
     b = buf.sample(512, np.random.default_rng(3))
     subgoal = buf.subgoal[b.episode, b.t // algo.k]  # LGR2 stores one row per segment
-    r_phi = RewardParams.from_dict(params).compile()
+    r_phi = RewardFunction(RewardParams.from_dict(params))
     np.testing.assert_allclose(b.reward, r_phi(subgoal, b.goal, obs=b.obs), rtol=1e-6)
     assert not np.all(np.isin(b.reward, [0.0, -1.0]))  # the dense terms are in
     shifted = b.obs.copy()

@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 
 from lgr2_ros.cli import main
-from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.language import bench
 from lgr2_ros.language.backends.llama_cpp import LlamaCppBackend
 from lgr2_ros.language.errors import BackendError
+from lgr2_ros.world.maze_layout import MazeLayout
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:

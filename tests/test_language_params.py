@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.language import RewardParams, TranslationError, ValidationError, translate, translate_program
 from lgr2_ros.language.prompts import load_prompts
+from lgr2_ros.world.maze_layout import MazeLayout
 
 LAYOUT = MazeLayout(11, 11, wall_col=5, wall_row=5, gates=((2, 5), (8, 5), (5, 2), (5, 8)))
 REQUIRED_KEYS = {

@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from lgr2_ros.language.api import APIS, Call
 from lgr2_ros.language.errors import ParseError, TranslationError
 from lgr2_ros.language.parser import MAX_CALLS, MAX_CHARS, parse_program
-from lgr2_ros.language.tasks import TASKS
 from lgr2_ros.language.translator import model_code, translate_program
+from lgr2_ros.world.tasks import LANGUAGE_TASKS as TASKS
 
 
 def test_accepts_the_paper_style_program_with_fence_comments_and_import() -> None:

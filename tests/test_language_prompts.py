@@ -12,7 +12,7 @@ from lgr2_ros import share
 from lgr2_ros.language import translate
 from lgr2_ros.language.api import APIS
 from lgr2_ros.language.prompts import load_prompts
-from lgr2_ros.language.tasks import TASKS
+from lgr2_ros.world.tasks import LANGUAGE_TASKS as TASKS
 
 ROOT = Path(__file__).resolve().parent.parent
 

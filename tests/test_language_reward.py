@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from lgr2_ros.language import translate, translate_program
+from lgr2_ros.language import RewardFunction, translate, translate_program
 
 RNG = np.random.default_rng(0)
 
@@ -26,7 +26,7 @@ def _near(goal: list[float], n: int, scale: float) -> np.ndarray:
 )
 def test_default_is_the_sparse_task_reward_and_batch_equals_per_sample(task: str, instruction: str) -> None:
     p = translate(task, instruction)
-    f = p.compile()
+    f = RewardFunction(p)
     ag = _near(p.goal, 500, p.tolerance)
     r = f(ag)
     d = np.linalg.norm(ag - np.asarray(p.goal), axis=1)
@@ -39,7 +39,7 @@ def test_default_is_the_sparse_task_reward_and_batch_equals_per_sample(task: str
 
 def test_goal_conditioned_form_for_her_relabels() -> None:
     p = translate("pick_place", "hold the block at x 1.3 y 0.8 z 0.6")
-    f = p.compile()
+    f = RewardFunction(p)
     ag = _near(p.goal, 200, 0.1)
     hindsight = ag[RNG.permutation(200)]
     d = np.linalg.norm(ag - hindsight, axis=1)
@@ -49,7 +49,7 @@ def test_goal_conditioned_form_for_her_relabels() -> None:
 
 
 def test_kitchen_success_is_per_sub_task_as_franka_kitchen_scores_it() -> None:
-    f = translate("kitchen", "open the microwave and turn the knob").compile()
+    f = RewardFunction(translate("kitchen", "open the microwave and turn the knob"))
     goal = np.array([-0.75, -0.88, -0.01])
     both_close = goal + np.array([0.29, 0.29 * 0.6, 0.29 * 0.8])  # each sub-task within 0.3, norm 0.41
     microwave_off = goal + np.array([0.31, 0.0, 0.0])
@@ -60,7 +60,7 @@ def test_kitchen_success_is_per_sub_task_as_franka_kitchen_scores_it() -> None:
 
 
 def test_random_bin_needs_the_environment_goal() -> None:
-    f = translate("bin", "put the block in the bin").compile()
+    f = RewardFunction(translate("bin", "put the block in the bin"))
     with pytest.raises(ValueError, match="pass goal=desired_goal"):
         f(np.zeros((1, 3)))
     bins = np.array([[1.2, 0.7, 0.425], [1.4, 0.9, 0.425]])
@@ -69,7 +69,7 @@ def test_random_bin_needs_the_environment_goal() -> None:
 
 def test_dense_distance_term() -> None:
     p = translate_program("pick_place", "set_Distance_Weight(2)\nset_Gripper_Pos(1.3, 0.8, 0.6)")
-    f = p.compile()
+    f = RewardFunction(p)
     ag = np.array([[1.3, 0.8, 0.6], [1.3, 0.8, 0.63], [1.3, 0.8, 0.5]])
     np.testing.assert_allclose(f(ag), [0.0, -0.06, -1.2], atol=1e-6)
 
@@ -79,7 +79,7 @@ def test_waypoint_term_is_the_distance_left_along_the_path() -> None:
         "set_Waypoint_Weight(1)\n"
         "set_Gripper_Pos(1.1, 0.5, 0.5)\nset_Gripper_Pos(1.3, 0.5, 0.5)\nset_Gripper_Pos(1.3, 0.7, 0.5)"
     )
-    f = translate_program("pick_place", program).compile()
+    f = RewardFunction(translate_program("pick_place", program))
     pts = np.array(
         [
             [1.1, 0.5, 0.5],  # at the first waypoint: the whole path (0.4) is left
@@ -102,13 +102,13 @@ def test_waypoint_term_is_the_distance_left_along_the_path() -> None:
 
 def test_without_waypoints_togo_is_the_distance() -> None:
     p = translate("pick_place", "x 1.3 y 0.8 z 0.6")
-    f = dataclasses.replace(p, waypoint_weight=1.0).compile()
+    f = RewardFunction(dataclasses.replace(p, waypoint_weight=1.0))
     ag = _near(p.goal, 50, 0.1)
     np.testing.assert_allclose(f.togo(ag), np.linalg.norm(ag - p.goal, axis=1))
 
 
 def test_shapes_are_checked() -> None:
-    f = translate("pick_place", "x 1.3 y 0.8 z 0.6").compile()
+    f = RewardFunction(translate("pick_place", "x 1.3 y 0.8 z 0.6"))
     assert f(np.array([1.3, 0.8, 0.6])).shape == ()
     assert f(np.zeros((4, 5, 3))).shape == (4, 5)
     with pytest.raises(ValueError, match="has shape"):
@@ -123,7 +123,7 @@ def test_large_batches_are_vectorised() -> None:
         "set_Waypoint_Weight(1)\nset_Distance_Weight(1)\nset_Gripper_Pos(1.1, 0.5, 0.5)\n"
         "set_Gripper_Pos(1.3, 0.5, 0.5)\nset_Gripper_Pos(1.3, 0.7, 0.5)",
     )
-    f = p.compile()
+    f = RewardFunction(p)
     ag = _near(p.goal, 100_000, 0.1)
     r = f(ag, ag[::-1])
     assert r.shape == (100_000,) and np.isfinite(r).all()
@@ -137,10 +137,12 @@ def test_maze_route_and_reach_terms_read_the_walls_of_each_sample() -> None:
     """Two samples with the same points and different walls score differently: the route goes
     round the wall that stands between them, and a subgoal behind it (or too far) scores as the
     gripper's own position minus 1, below staying put."""
-    from lgr2_ros.envs.maze_layout import MazeLayout
-    from lgr2_ros.language.maze_route import Mazes
+    from lgr2_ros.world.maze_layout import MazeLayout
+    from lgr2_ros.world.maze_route import Mazes
 
-    f = translate("maze", "go to the bottom right room through the gates, subgoals within 20 cm").compile()
+    f = RewardFunction(
+        translate("maze", "go to the bottom right room through the gates, subgoals within 20 cm")
+    )
     walled = MazeLayout(11, 11, wall_col=5, wall_row=8, gates=((7, 5), (9, 5), (8, 2), (8, 7)))
     open_ = MazeLayout(11, 11, wall_col=8, wall_row=8, gates=((2, 8), (9, 8), (8, 2), (8, 9)))
     grip, goal = walled.cell_center(2, 3), walled.cell_center(2, 7)  # 0.18 m apart across col 5
@@ -164,7 +166,7 @@ def test_maze_route_and_reach_terms_read_the_walls_of_each_sample() -> None:
 
 
 def test_maze_route_terms_need_the_observation() -> None:
-    f = translate("maze", "go to the bottom right room through the gates").compile()
-    assert f.needs_obs and not translate("maze", "go to the bottom right room").compile().needs_obs
+    f = RewardFunction(translate("maze", "go to the bottom right room through the gates"))
+    assert f.needs_obs and not RewardFunction(translate("maze", "go to the bottom right room")).needs_obs
     with pytest.raises(ValueError, match="pass obs="):
         f(np.zeros((2, 3)), np.zeros((2, 3)))

@@ -7,9 +7,9 @@ import itertools
 import numpy as np
 import pytest
 
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.maze import MazeEnv
-from lgr2_ros.envs.maze_layout import ROOMS, MazeLayout, cell_center, cell_of, subgoal_box
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import ROOMS, MazeLayout, cell_center, cell_of, subgoal_box
 
 
 def test_generator_invariants_over_1000_seeds() -> None:

@@ -7,8 +7,8 @@ import heapq
 import numpy as np
 import pytest
 
-from lgr2_ros.envs.maze_layout import MazeLayout
-from lgr2_ros.language.maze_route import Mazes
+from lgr2_ros.world.maze_layout import MazeLayout
+from lgr2_ros.world.maze_route import Mazes
 
 
 def _grid_geodesic(layout: MazeLayout, start: tuple[int, int]) -> np.ndarray:

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from lgr2_ros.envs.maze_layout import MazeLayout
-from lgr2_ros.language.maze_route import Mazes
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.obs_encoding import ObsEncoding
-from lgr2_ros.rl.sac import SACAgent
+from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.core.obs_encoding import ObsEncoding
+from lgr2_ros.rl.core.sac import SACAgent
+from lgr2_ros.world.maze_layout import MazeLayout
+from lgr2_ros.world.maze_route import Mazes
 
 SIDE = 11
 OBS_DIM = 3 + SIDE * SIDE

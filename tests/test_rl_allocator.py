@@ -9,16 +9,16 @@ import sys
 
 import pytest
 
-from lgr2_ros.rl import allocator
+from lgr2_ros.rl.core import allocator
 
 # One cpu-preset SAC update per iteration (3x256 nets, batch 256 + 64 demonstration rows),
 # tuned the way the trainer tunes (after torch is imported); prints page faults per update.
 PROBE = """
 import resource, numpy as np, torch
-from lgr2_ros.rl.allocator import tune_allocator
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.replay import Batch
-from lgr2_ros.rl.sac import SACAgent
+from lgr2_ros.rl.core.allocator import tune_allocator
+from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.core.replay import Batch
+from lgr2_ros.rl.core.sac import SACAgent
 torch.set_num_threads(1); torch.manual_seed(0)
 print(tune_allocator())
 agent = SACAgent(25, 3, 4, make_config("cpu", {"bf16": False}))

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from lgr2_ros.cli import main
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.seeds import EVAL_SEED, HELD_OUT_SEED
-from lgr2_ros.rl.tasks import make_env
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.core.seeds import EVAL_SEED, HELD_OUT_SEED
 
 TINY = [
     "--set",
@@ -95,7 +95,7 @@ def test_evaluate_reports_a_broken_policy(tmp_path: Path, capsys) -> None:
 
 def test_l2r_learns_from_the_language_reward() -> None:
     language = pytest.importorskip("lgr2_ros.language")
-    from lgr2_ros.rl.l2r import L2R
+    from lgr2_ros.rl.algos.l2r import L2R
 
     params = {
         "task": "pick_place",
@@ -106,7 +106,7 @@ def test_l2r_learns_from_the_language_reward() -> None:
     }
     env = make_env("pick_place")
     algo = L2R(env, "pick_place", make_config("cpu", {"hidden": 16, "extra": {"reward_params": params}}), 0)
-    r_phi = language.RewardParams.from_dict(params).validated().compile()
+    r_phi = language.RewardFunction(language.RewardParams.from_dict(params).validated())
     rng = np.random.default_rng(0)
     ag, g = rng.uniform(0.4, 1.4, (64, 3)), rng.uniform(0.4, 1.4, (64, 3))
     np.testing.assert_allclose(algo.reward_fn(ag, g), r_phi(ag, g))
@@ -118,7 +118,7 @@ def test_l2r_learns_from_the_language_reward() -> None:
 
 def test_evaluation_on_a_given_goal() -> None:
     from lgr2_ros.envs.experts import make_expert
-    from lgr2_ros.rl.evaluation import evaluate
+    from lgr2_ros.rl.core.evaluation import evaluate
 
     class Recording:
         """The scripted expert, remembering the goals it was shown."""

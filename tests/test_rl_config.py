@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from lgr2_ros.rl import algorithm
-from lgr2_ros.rl.algorithm import algorithm_class, register_algorithm
-from lgr2_ros.rl.config import load_config, make_config, parse_overrides, save_config
+from lgr2_ros.rl.algos import registry
+from lgr2_ros.rl.algos.registry import algorithm_class, register_algorithm
+from lgr2_ros.rl.core.config import load_config, make_config, parse_overrides, save_config
 
 
 def test_paper_preset_is_appendix_a1() -> None:
@@ -44,16 +44,16 @@ def test_cli_overrides_are_yaml_typed() -> None:
 
 
 def test_algorithm_registry_is_open(monkeypatch) -> None:
-    monkeypatch.setattr(algorithm, "ALGORITHMS", dict(algorithm.ALGORITHMS))
+    monkeypatch.setattr(registry, "ALGORITHMS", dict(registry.ALGORITHMS))
     assert algorithm_class("sac").name == "sac" and algorithm_class("l2r").name == "l2r"
-    register_algorithm("flat_again", "lgr2_ros.rl.sac_her:SACHER")
+    register_algorithm("flat_again", "lgr2_ros.rl.algos.sac_her:SACHER")
     assert algorithm_class("flat_again").name == "sac"
     with pytest.raises(ValueError, match="unknown algorithm"):
         algorithm_class("dac_not_yet")
 
 
 def test_bf16_auto_follows_the_cpu_and_other_values_are_refused(monkeypatch) -> None:
-    import lgr2_ros.rl.config as config
+    import lgr2_ros.rl.core.config as config
 
     cfg = make_config("cpu")
     assert cfg.bf16 == "auto"

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import time
 
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.evaluation import evaluate
-from lgr2_ros.rl.seeds import EVAL_SEED
-from lgr2_ros.rl.trainer import Trainer
+from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.core.evaluation import evaluate
+from lgr2_ros.rl.core.seeds import EVAL_SEED
+from lgr2_ros.rl.training.trainer import Trainer
 
 
 def test_sac_her_learns_reach(tmp_path) -> None:

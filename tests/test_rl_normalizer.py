@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from lgr2_ros.rl.normalizer import Normalizer
+from lgr2_ros.rl.core.normalizer import Normalizer
 
 
 def test_statistics_match_numpy_over_batches() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lgr2_ros.rl.replay import EpisodeReplay, FinalGoalReplay
+from lgr2_ros.rl.core.replay import EpisodeReplay, FinalGoalReplay
 
 H, OBS, G, A = 10, 5, 3, 2
 

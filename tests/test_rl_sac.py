@@ -7,10 +7,10 @@ import pytest
 import torch
 from torch import distributions
 
-from lgr2_ros.rl.config import make_config
-from lgr2_ros.rl.networks import EnsembleCritic, TanhGaussianActor
-from lgr2_ros.rl.replay import Batch
-from lgr2_ros.rl.sac import METRICS, SACAgent, update_flops
+from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.core.networks import EnsembleCritic, TanhGaussianActor
+from lgr2_ros.rl.core.replay import Batch
+from lgr2_ros.rl.core.sac import METRICS, SACAgent, update_flops
 
 OBS, G, A, B = 6, 3, 2, 32
 # One intra-op thread, as the trainer uses: two threads stall when the other core is busy.

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 import torch
 
-from lgr2_ros.rl.config import load_config, make_config
-from lgr2_ros.rl.policy_io import PolicyLoadError, load_policy
-from lgr2_ros.rl.tasks import make_env
-from lgr2_ros.rl.trainer import CHECKPOINT, Trainer
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.algos.registry import load_policy
+from lgr2_ros.rl.core.config import load_config, make_config
+from lgr2_ros.rl.core.policy_io import PolicyLoadError
+from lgr2_ros.rl.training.trainer import CHECKPOINT, Trainer
 
 
 def tiny(total: int, **kw):

@@ -127,7 +127,7 @@ def test_observation_builder_reproduces_the_environment_layout() -> None:
     for task in ("pick_place", "bin", "maze"):
         bridge = SimBridgeCore(task, width=32, height=24)
         ep = bridge.reset(2)
-        from lgr2_ros.envs.maze_layout import MazeLayout
+        from lgr2_ros.world.maze_layout import MazeLayout
 
         b = ObservationBuilder(task, MazeLayout.from_dict(ep["layout"]) if "layout" in ep else None)
         for _ in range(5):

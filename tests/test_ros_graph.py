@@ -92,8 +92,8 @@ def _adversarial_policy(folder) -> None:
     """A real exported flat policy whose outputs are 40x the action range (a broken export)."""
     import torch
 
-    from lgr2_ros.rl.networks import TanhGaussianActor
-    from lgr2_ros.rl.policy_io import write_policy_folder
+    from lgr2_ros.rl.core.networks import TanhGaussianActor
+    from lgr2_ros.rl.core.policy_io import write_policy_folder
 
     torch.manual_seed(0)
     actor = TanhGaussianActor(20 + 3, 4, 16, 2)

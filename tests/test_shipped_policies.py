@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lgr2_ros.rl.evaluation import evaluate
-from lgr2_ros.rl.policy_io import load_policy
-from lgr2_ros.rl.tasks import make_env
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.algos.registry import load_policy
+from lgr2_ros.rl.core.evaluation import evaluate
 
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 FOLDERS = sorted(p.parent for p in POLICIES.glob("*/*/metadata.json"))

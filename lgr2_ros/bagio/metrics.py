@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lgr2_ros.envs import workspace as ws
+from lgr2_ros.world import workspace as ws
 
 
 @dataclass

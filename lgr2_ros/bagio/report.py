@@ -22,8 +22,8 @@ from rosbags.rosbag2 import Reader
 from lgr2_msgs_py import names
 from lgr2_ros.bagio.metrics import EpisodeData, episode_metrics, summarize
 from lgr2_ros.bagio.recorder import typestore
-from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.maze_layout import MazeLayout
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import MazeLayout
 
 
 def _ns(t) -> int:

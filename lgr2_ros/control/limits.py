@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lgr2_ros.envs import workspace as ws
+from lgr2_ros.world import workspace as ws
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 import lgr2_ros.envs as lgr2_envs
+from lgr2_ros.world.tasks import TASKS
 
 REFERENCE = "FetchPickAndPlace-v4"
 # The kitchen is also compared with the gymnasium-robotics environment it wraps.
@@ -89,7 +90,7 @@ def run_bench(tasks: list[str], steps: int, rounds: int, seed: int = 0) -> dict:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--tasks", nargs="+", default=["maze", "pick_place", "bin", "kitchen"], choices=list(lgr2_envs.TASKS)
+        "--tasks", nargs="+", default=["maze", "pick_place", "bin", "kitchen"], choices=list(TASKS)
     )
     parser.add_argument("--steps", type=int, default=2000, help="control steps per task per round")
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds; medians are reported")

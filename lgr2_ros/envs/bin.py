@@ -12,9 +12,10 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.fetch_frame import FINGER_OPEN
 from lgr2_ros.envs.pick_place import GRIPPER_START, PickPlaceEnv
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.tasks import TASKS
 
 # Keep the block's footprint clear of the bin walls when both are placed.
 _MIN_BLOCK_BIN_GAP = ws.BIN_INNER_HALF + ws.BIN_WALL + 2 * ws.BLOCK_HALF + 0.02
@@ -24,7 +25,7 @@ class BinEnv(PickPlaceEnv):
     task_name: ClassVar[str] = "bin"
     obs_layout: ClassVar[dict[str, list[int]]] = {**PickPlaceEnv.obs_layout, "bin_pos": [20, 23]}
     xml_file: ClassVar[str] = "bin.xml"
-    distance_threshold: ClassVar[float] = 0.04
+    distance_threshold: ClassVar[float] = TASKS["bin"].tolerance
 
     def __init__(
         self,

@@ -12,8 +12,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.maze_layout import grid_path
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import grid_path
 
 _CLOSED, _OPEN = -1.0, 1.0
 
@@ -134,7 +134,7 @@ def make_expert(env: Any) -> Expert:
     """The scripted expert of a task, from the environment (wrapped or not)."""
     base = getattr(env, "unwrapped", env)
     task = base.task_name
-    if task == "maze":
+    if task == "maze":  # the easy maze too
         return MazeExpert(base.grid_width, base.grid_height)
     if task in ("pick_place", "reach"):
         return PickPlaceExpert() if task == "pick_place" else ReachExpert()

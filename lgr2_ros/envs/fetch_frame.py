@@ -16,8 +16,8 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.camera import CameraRenderMixin, RealSenseCamera
+from lgr2_ros.world import workspace as ws
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 FINGER_OPEN = 0.045
@@ -57,7 +57,7 @@ class FetchFrameEnv(CameraRenderMixin, gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 25}
     task_name: ClassVar[str]
     xml_file: ClassVar[str]
-    distance_threshold: ClassVar[float] = 0.05
+    distance_threshold: ClassVar[float]
     action_scale: ClassVar[float] = ws.ACTION_SCALE
     n_substeps: ClassVar[int] = ws.N_SUBSTEPS
     # reset(options={"state": ...}) restores a recorded simulator state (demonstration starts);

@@ -31,9 +31,10 @@ from gymnasium import spaces
 from gymnasium.utils.ezpickle import EzPickle
 from gymnasium_robotics.core import GoalEnv
 from gymnasium_robotics.envs.franka_kitchen.franka_env import FrankaRobot
-from gymnasium_robotics.envs.franka_kitchen.kitchen_env import BONUS_THRESH, OBS_ELEMENT_GOALS
+from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS
 
 from lgr2_ros.envs.camera import D435_FOVY_DEG, CameraRenderMixin, RealSenseCamera
+from lgr2_ros.world.tasks import TASKS
 
 KITCHEN_MODEL = "../assets/kitchen_franka/kitchen_assets/kitchen_env_model.xml"
 CAMERA_NAME = "d435"
@@ -162,7 +163,7 @@ class KitchenEnv(CameraRenderMixin, GoalEnv, EzPickle):
         self._object_noise = self.object_noise_ratio * np.concatenate(
             [robot.robot_pos_noise_amp[N_ROBOT - 1 :], robot.robot_vel_noise_amp[N_ROBOT:]]
         )
-        self.distance_threshold = BONUS_THRESH
+        self.distance_threshold = TASKS["kitchen"].tolerance
         self.dt = self.robot_env.dt
         self.frame_skip = self.robot_env.frame_skip
 

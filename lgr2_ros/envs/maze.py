@@ -20,9 +20,10 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.fetch_frame import ASSETS, FetchFrameEnv
-from lgr2_ros.envs.maze_layout import MazeLayout, cell_center, cell_size, subgoal_box
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import MazeLayout, cell_center, cell_size, subgoal_box
+from lgr2_ros.world.tasks import TASKS
 
 WALL_HEIGHT = 0.035  # below the palm (z >= 0.442 at table height), above the fingertips
 _HIDDEN_GROUP = 5  # not among the geom groups (0-2) a default scene renders
@@ -33,7 +34,7 @@ class MazeEnv(FetchFrameEnv):
     obs_layout: ClassVar[dict[str, list[int]]] = {"gripper_pos": [0, 3], "wall_grid_row_major": [3, 124]}
     goal_layout: ClassVar[str] = "gripper position xyz (m, world; z is the table's working height)"
     xml_file: ClassVar[str] = "maze.xml"
-    distance_threshold: ClassVar[float] = 0.05
+    distance_threshold: ClassVar[float] = TASKS["maze"].tolerance
     accepts_start_state: ClassVar[bool] = False
 
     def __init__(
@@ -138,3 +139,31 @@ class MazeEnv(FetchFrameEnv):
             "achieved_goal": grip,
             "desired_goal": self.goal.copy(),
         }
+
+
+EASY_LAYOUT = MazeLayout(11, 11, 5, 5, ((5, 2), (5, 8), (2, 5), (8, 5)))
+EASY_GOAL_CELL = (2, 2)
+
+
+class EasyMazeEnv(MazeEnv):
+    """The maze with fixed walls, the goal at the centre of cell (2, 2) and a start on the ring two
+    cells around it (so never already within eps of the goal): the CI-sized learning problem.
+
+    ``task_name`` stays "maze": the maze's expert, observation layout and language stage serve it.
+    """
+
+    def __init__(self, render_mode: str | None = None, width: int = 640, height: int = 480) -> None:
+        super().__init__(render_mode, width, height)
+        g = EASY_GOAL_CELL
+        self.starts = [
+            c
+            for c in EASY_LAYOUT.room_cells(EASY_LAYOUT.room_of(*g))
+            if max(abs(c[0] - g[0]), abs(c[1] - g[1])) == 2
+        ]
+        x, y = EASY_LAYOUT.cell_center(*g)
+        self.easy_goal = [x, y, float(self.subgoal_low[2])]
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        start = self.starts[np.random.default_rng(seed).integers(len(self.starts))]
+        options = {"layout": EASY_LAYOUT, "start": start, "goal": self.easy_goal}
+        return super().reset(seed=seed, options=options)

@@ -13,8 +13,9 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.envs.fetch_frame import FINGER_OPEN, FetchFrameEnv
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.tasks import TASKS
 
 GRIPPER_START = np.array([1.30, 0.75, 0.52])
 
@@ -33,7 +34,7 @@ class PickPlaceEnv(FetchFrameEnv):
     }
     goal_layout: ClassVar[str] = "block position xyz (m, world)"
     xml_file: ClassVar[str] = "pick_place.xml"
-    distance_threshold: ClassVar[float] = 0.05
+    distance_threshold: ClassVar[float] = TASKS["pick_place"].tolerance
 
     def __init__(
         self,

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 import lgr2_ros.envs as lgr2_envs
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.graph.state import Snapshot, check_task
+from lgr2_ros.world import workspace as ws
 
 DT_NS = round(ws.CONTROL_DT * 1e9)
 

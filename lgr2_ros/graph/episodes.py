@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import lgr2_ros.envs as lgr2_envs
+from lgr2_ros.world.tasks import spec
 
 
 def instruction_for(task: str, episode: dict[str, Any]) -> str:
@@ -21,5 +21,5 @@ def instruction_for(task: str, episode: dict[str, Any]) -> str:
 
 
 def max_ticks(task: str) -> int:
-    """The episode length k x n of DESIGN.md section 4."""
-    return lgr2_envs.TASKS[task][2]
+    """The episode length k x n."""
+    return spec(task).horizon

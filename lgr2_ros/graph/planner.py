@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from lgr2_ros.graph.policies import HighLevel
-from lgr2_ros.graph.state import ObservationBuilder, Snapshot, subgoal_bounds
+from lgr2_ros.graph.state import ObservationBuilder, Snapshot
+from lgr2_ros.world.tasks import subgoal_bounds
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Policies the planner and the controller run: the scripted expert or an exported folder.
 
-Both nodes take a ``policy`` parameter: ``expert`` or a policy folder (lgr2_ros.rl.policy_io).
-A hierarchical folder's policy object (lgr2_ros.rl.hierarchy) has ``subgoal(obs) -> xyz``
+Both nodes take a ``policy`` parameter: ``expert`` or a policy folder (lgr2_ros.rl.core.policy_io).
+A hierarchical folder's policy object (lgr2_ros.rl.algos.hierarchy) has ``subgoal(obs) -> xyz``
 (higher level), ``low_level.act(obs) -> 4-d`` (lower level, ``desired_goal`` = the subgoal)
 and its ``k``. A flat policy has only
 ``act``: the planner then passes the final goal through as the subgoal, which is exactly
@@ -16,8 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
-from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.maze_layout import MazeLayout, grid_path
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import MazeLayout, grid_path
 
 
 class HighLevel(Protocol):
@@ -68,9 +68,8 @@ class MazePathPlanner:
 
 
 def _load(spec: str, task: str):
-    # torch is imported only for policy folders; importing hierarchy registers its policy kind
-    import lgr2_ros.rl.hierarchy  # noqa: F401
-    from lgr2_ros.rl.policy_io import load_policy
+    # torch is imported only for policy folders
+    from lgr2_ros.rl.algos.registry import load_policy
 
     return load_policy(spec, task=task)
 

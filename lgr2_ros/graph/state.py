@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.maze_layout import MazeLayout, subgoal_box
+from lgr2_ros.world.maze_layout import MazeLayout
+from lgr2_ros.world.tasks import TASKS
 
-FETCH_TASKS = ("maze", "pick_place", "bin", "reach")
+GRAPH_TASKS = tuple(t.name for t in TASKS.values() if t.on_graph)
 
 
 @dataclass(frozen=True)
@@ -42,9 +42,9 @@ def required_inputs(task: str) -> tuple[str, ...]:
 
 
 def check_task(task: str) -> None:
-    if task not in FETCH_TASKS:
+    if task not in GRAPH_TASKS:
         raise ValueError(
-            f"task {task!r} does not run on the ROS graph yet; tasks are {', '.join(FETCH_TASKS)}"
+            f"task {task!r} does not run on the ROS graph yet; tasks are {', '.join(GRAPH_TASKS)}"
         )
 
 
@@ -178,11 +178,3 @@ class ObservationBuilder:
 
 def snapshot_is_finite(s: Snapshot) -> bool:
     return all(v is None or bool(np.all(np.isfinite(v))) for v in dataclasses.astuple(s)[1:])
-
-
-def subgoal_bounds(task: str, layout: MazeLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Box the higher level's subgoals live in (the env's subgoal_low/high)."""
-    if task == "maze":
-        width, height = (layout.width, layout.height) if layout else (ws.MAZE_CELLS, ws.MAZE_CELLS)
-        return subgoal_box(width, height)
-    return ws.SUBGOAL_OFFSET - ws.SUBGOAL_SCALE, ws.SUBGOAL_OFFSET + ws.SUBGOAL_SCALE

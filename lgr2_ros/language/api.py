@@ -31,10 +31,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.maze_layout import cell_center
 from lgr2_ros.language.errors import ValidationError
-from lgr2_ros.language.tasks import BIN_REST_Z, KITCHEN_REST, TABLE_HEIGHT, spec
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import cell_center
+from lgr2_ros.world.tasks import BIN_REST_Z, KITCHEN_REST, TABLE_HEIGHT
+from lgr2_ros.world.tasks import language_spec as spec
 
 
 @dataclass(frozen=True)

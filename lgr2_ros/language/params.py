@@ -17,10 +17,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.maze_layout import cell_of
 from lgr2_ros.language.errors import ValidationError
-from lgr2_ros.language.tasks import (
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import cell_of
+from lgr2_ros.world.tasks import (
     BIN_INNER_REACH,
     BIN_REST_Z,
     BURNER_SLIDE_RANGE,
@@ -30,12 +30,11 @@ from lgr2_ros.language.tasks import (
     MICROWAVE_RANGE,
     TABLE_HEIGHT,
     TaskSpec,
-    spec,
+    language_spec,
 )
 
 if TYPE_CHECKING:
-    from lgr2_ros.envs.maze_layout import MazeLayout
-    from lgr2_ros.language.reward import RewardFunction
+    from lgr2_ros.world.maze_layout import MazeLayout
 
 SCHEMA_VERSION = 1
 MAX_WEIGHT = 10.0
@@ -182,16 +181,10 @@ class RewardParams:
             return np.asarray(env_goal, dtype=float).copy()
         return np.asarray(self.goal, dtype=float)
 
-    def compile(self) -> RewardFunction:
-        """r_phi as a vectorised numpy callable over batches of achieved goals (see reward.py)."""
-        from lgr2_ros.language.reward import RewardFunction
-
-        return RewardFunction(self)
-
 
 def _task(task: Any) -> TaskSpec:
     try:
-        return spec(task)
+        return language_spec(task)
     except (ValueError, TypeError):
         raise ValidationError(f"unknown task {task!r}") from None
 

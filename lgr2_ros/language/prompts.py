@@ -15,8 +15,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from lgr2_ros.language.tasks import spec
 from lgr2_ros.share import share_path
+from lgr2_ros.world.tasks import language_spec as spec
 
 STAGES = ("motion_descriptor", "reward_coder")
 _VERSION = re.compile(r"^#\s*version:\s*(\S+)\s*$", re.MULTILINE)

@@ -33,22 +33,18 @@ those of the instruction.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from lgr2_ros.language.maze_route import Mazes
-from lgr2_ros.language.tasks import spec
-
-if TYPE_CHECKING:
-    from lgr2_ros.language.params import RewardParams
+from lgr2_ros.language.params import RewardParams
+from lgr2_ros.world.maze_route import Mazes
+from lgr2_ros.world.tasks import language_spec as spec
 
 
 class RewardFunction:
     """``f(achieved[, goal][, obs=])``: (N, G) [, (N, G) or (G,)] [, (N, obs_dim)] -> (N,) float32.
 
     A single (G,) achieved goal gives a 0-d result. ``obs`` is needed (and only read) when a
-    term uses the maze's walls (``needs_obs``). Built by ``RewardParams.compile()``.
+    term uses the maze's walls (``needs_obs``). Built from validated ``RewardParams``.
     """
 
     def __init__(self, params: RewardParams) -> None:

@@ -22,10 +22,10 @@ from lgr2_ros.language.cache import AnswerCache
 from lgr2_ros.language.params import RewardParams
 from lgr2_ros.language.parser import parse_program
 from lgr2_ros.language.prompts import load_prompts
-from lgr2_ros.language.tasks import spec
+from lgr2_ros.world.tasks import language_spec as spec
 
 if TYPE_CHECKING:
-    from lgr2_ros.envs.maze_layout import MazeLayout
+    from lgr2_ros.world.maze_layout import MazeLayout
 
 _ONE_BLOCK = re.compile(r"```[A-Za-z0-9_+-]*[ \t]*\n.*?\n[ \t]*```", re.DOTALL)
 

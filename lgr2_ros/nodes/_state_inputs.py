@@ -11,9 +11,9 @@ from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
-from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.graph.state import Snapshot, TickAssembler, required_inputs
 from lgr2_ros.nodes._common import Lgr2Node
+from lgr2_ros.world.maze_layout import MazeLayout
 
 
 class StateInputs:

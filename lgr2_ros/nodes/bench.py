@@ -30,8 +30,8 @@ from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, names
 from lgr2_msgs_py.qos import for_topic
-from lgr2_ros.bringup import Graph
-from lgr2_ros.envs import workspace as ws
+from lgr2_ros.graph.supervisor import Graph
+from lgr2_ros.world import workspace as ws
 
 INSTRUCTION = "pick up the block and hold it at x 1.35, y 0.80, z 0.55"
 

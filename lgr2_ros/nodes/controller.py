@@ -24,13 +24,13 @@ from std_msgs.msg import String
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_publisher, for_topic
 from lgr2_ros.control.limits import CommandLimiter, LimitConfig, Watchdog
-from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.graph.controller import ControllerCore, SubgoalPairing
 from lgr2_ros.graph.policies import make_low_level
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.nodes._state_inputs import StateInputs
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import MazeLayout
 
 DEFAULTS = {
     "task": "pick_place",

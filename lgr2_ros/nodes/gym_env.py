@@ -28,11 +28,11 @@ from std_srvs.srv import SetBool, Trigger
 import lgr2_ros.envs as lgr2_envs
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_publisher
-from lgr2_ros.bringup import Graph
-from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot
+from lgr2_ros.graph.supervisor import Graph
 from lgr2_ros.nodes._common import Lgr2Node
 from lgr2_ros.nodes._state_inputs import StateInputs
+from lgr2_ros.world.maze_layout import MazeLayout
 
 
 class _AdapterNode(Lgr2Node):

@@ -16,15 +16,15 @@ from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_publisher, for_topic
-from lgr2_ros.envs import workspace as ws
-from lgr2_ros.envs.maze_layout import MazeLayout
 from lgr2_ros.graph.planner import PlannerCore
 from lgr2_ros.graph.policies import make_high_level
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot, snapshot_is_finite
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.nodes._state_inputs import StateInputs
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import MazeLayout
+from lgr2_ros.world.tasks import spec as task_spec
 
-DEFAULT_K = {"maze": 15, "pick_place": 7, "bin": 8, "reach": 7}
 DEFAULTS = {"task": "pick_place", "k": 0, "policy": "expert", "poses": "ground_truth"}
 
 
@@ -34,9 +34,9 @@ class Planner(Lgr2Node):
         self.task = self.param("task")
         spec, k = self.param("policy"), int(self.param("k"))
         if spec == "expert":
-            k = k or DEFAULT_K[self.task]
+            k = k or task_spec(self.task).k
         self.high, k = make_high_level(spec, self.task, k)  # k = 0: the policy's own k
-        k = k or DEFAULT_K[self.task]
+        k = k or task_spec(self.task).k
         self.builder = ObservationBuilder(self.task)
         self.core = PlannerCore(self.task, k, self.high, self.builder)
         self._params: dict | None = None

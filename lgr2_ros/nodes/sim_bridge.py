@@ -27,9 +27,9 @@ from std_srvs.srv import SetBool, Trigger
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_publisher, for_topic
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.graph.bridge import LatencyMeter, LockstepGate, SimBridgeCore
 from lgr2_ros.nodes._common import Lgr2Node, main_of
+from lgr2_ros.world import workspace as ws
 
 DEFAULTS = {
     "task": "pick_place",

@@ -31,10 +31,10 @@ from __future__ import annotations
 import math
 import re
 
-from lgr2_ros.envs import workspace as ws
 from lgr2_ros.language.errors import InstructionError
 from lgr2_ros.language.prompts import Prompts
-from lgr2_ros.language.tasks import KITCHEN_DEFAULT_GOAL, TABLE_HEIGHT
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.tasks import KITCHEN_DEFAULT_GOAL, TABLE_HEIGHT
 
 _N = r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:e[-+]?\d+)?"
 _U = r"(?:millimet(?:er|re)s?|centimet(?:er|re)s?|met(?:er|re)s?|mm|cm|m)(?![a-z])"

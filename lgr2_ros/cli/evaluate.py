@@ -1,0 +1,85 @@
+"""``lgr2 evaluate``: run an exported policy on seeded episodes; prints one JSON line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from lgr2_ros.rl.core.seeds import HELD_OUT_SEED
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy", required=True, help="exported policy folder, e.g. policies/reach/sac")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=HELD_OUT_SEED,
+        help="episode i is reset with seed + i (default: held out from training and its evaluations)",
+    )
+    parser.add_argument(
+        "--reward-params",
+        default=None,
+        help="RewardParams JSON: evaluate on its goal g* (reset option 'goal') instead of random goals",
+    )
+    parser.add_argument(
+        "--controller-limits",
+        action="store_true",
+        help="pass every action through the controller node's default speed/acceleration limits",
+    )
+    parser.add_argument(
+        "--through-ros",
+        action="store_true",
+        help="run the episodes through a lockstep sim_bridge it starts (observations as deployed)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from lgr2_ros.envs import make as make_env
+    from lgr2_ros.rl.algos.registry import load_policy
+    from lgr2_ros.rl.core.evaluation import evaluate
+    from lgr2_ros.rl.core.policy_io import PolicyLoadError, read_metadata
+
+    if args.through_ros and args.reward_params:
+        print(
+            "lgr2 evaluate: --reward-params sets the goal by a reset option, which does not travel "
+            "over the graph; publish the instruction to the graph instead (lgr2 bringup --evaluate)",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        meta = read_metadata(args.policy)
+        task = meta["task"]
+        if args.through_ros:
+            from lgr2_ros.nodes.gym_env import graph_env
+
+            env = graph_env(task)
+        else:
+            env = make_env(task)
+        policy = load_policy(args.policy, env=env, task=task)
+        if args.controller_limits:
+            from lgr2_ros.control.limits import LimitedPolicy
+
+            policy = LimitedPolicy(policy)
+    except PolicyLoadError as exc:
+        print(f"lgr2 evaluate: {exc}", file=sys.stderr)
+        return 2
+    options = None
+    if args.reward_params:
+        from lgr2_ros.language import RewardParams
+
+        g_star = RewardParams.from_json(Path(args.reward_params).read_text()).g_star()
+        options = {"goal": g_star}
+    try:
+        result = evaluate(env, policy, args.episodes, args.seed, options)
+    finally:
+        env.close()
+    limits = {"controller_limits": True} if args.controller_limits else {}
+    print(
+        json.dumps(
+            {"policy": str(args.policy), "task": task, "algorithm": meta["algorithm"], **limits, **result}
+        )
+    )
+    return 0

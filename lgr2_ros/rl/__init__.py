@@ -1,0 +1,4 @@
+"""Learning: the SAC core (``core``), the algorithms (``algos``), and the one training loop (``training``).
+
+Dependencies point one way: core <- algos <- training.
+"""

@@ -1,0 +1,64 @@
+"""The L2R baseline: single-level SAC + HER that optimises the language reward r_phi.
+
+The paper's L2R optimises the translated reward with MuJoCo MPC; here, as in the paper's
+comparison (section 5), an RL agent replaces the MPC. The reward parameters come from the
+language stage (``RewardParams`` JSON, e.g. written by ``lgr2 translate``) given as
+``cfg.extra["reward_params"]`` (a path or a dict); HER replaces g* per sample while the
+instruction's tolerance, waypoints and weights stay. Without parameters, r_phi is the
+task's sparse reward, which is also what default RewardParams compile to.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from lgr2_ros.rl.algos.sac_her import SACHER
+from lgr2_ros.rl.core.config import Config
+from lgr2_ros.rl.core.replay import RewardFn, env_reward_fn
+
+
+def language_reward(env: gym.Env, reward_params: str | dict | None) -> tuple[RewardFn, dict | None]:
+    """r_phi as ``(achieved (N, G), goal (N, G), obs=(N, obs_dim)) -> (N,)`` and its parameters."""
+    if reward_params is None:
+        return env_reward_fn(env), None
+    from lgr2_ros.language import RewardFunction, RewardParams
+
+    data = reward_params if isinstance(reward_params, dict) else json.loads(Path(reward_params).read_text())
+    params = RewardParams.from_dict(data)  # from_dict re-validates: a hand-edited file is not trusted
+    r_phi = RewardFunction(params)
+
+    def reward(achieved: np.ndarray, goal: np.ndarray, obs: np.ndarray | None = None) -> np.ndarray:
+        return np.asarray(r_phi(achieved, goal, obs=obs), np.float32)
+
+    return reward, params.to_dict()
+
+
+def reward_floor(reward_params: dict | None) -> float | None:
+    """The most negative one-step r_phi: -1 for the sparse reward, None (unbounded) with dense terms,
+    so that TD targets are clipped to the sparse return range only when that is the range."""
+    if reward_params is None:
+        return -1.0
+    from lgr2_ros.language import RewardParams
+
+    return -1.0 if RewardParams.from_dict(reward_params).sparse else None
+
+
+class L2R(SACHER):
+    name: ClassVar[str] = "l2r"
+
+    def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
+        reward_fn, self.reward_params = language_reward(env, cfg.extra.get("reward_params"))
+        floor = reward_floor(self.reward_params)
+        super().__init__(env, task, cfg, seed, reward_fn=reward_fn, reward_low=floor)
+
+    def metadata(self, info: dict) -> dict:
+        return {
+            **super().metadata(info),
+            "reward_params": self.reward_params,
+            "reward": "r_phi" if self.reward_params else "task sparse reward (no reward params given)",
+        }

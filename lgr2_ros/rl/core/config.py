@@ -1,0 +1,165 @@
+"""Training configuration: one dataclass, two presets, YAML files as overrides.
+
+``paper`` is appendix A.1 of the LGR2 paper as written (3x512 tanh nets, batch 1024,
+lr 1e-3, buffer 1e7, polyak 0.8, fixed alpha 0.05, 10 batches per cycle, random_eps 0.2,
+noise_eps 0.05, obs clip 200, norm eps 0.01 / clip 5, HER future k=4). On two CPU cores
+a 512/1024 update takes ~100 ms, so ``cpu`` keeps the algorithm and shrinks the cost:
+3x256 ReLU nets, batch 256, one update per environment step (UTD 1), polyak 0.95 (the
+paper's 0.8 moves targets 4x faster, which only pays with 10 large batches per cycle),
+bf16 matmuls where the CPU has bf16 units (``bf16: auto``: AMX or AVX512-BF16; emulated bf16
+made an update 2.4x slower than fp32 on an AVX-512 Xeon without them), a learned temperature
+starting at the paper's 0.05, and one torch
+thread: with two, every small op synchronises both cores, and when the other core is
+busy (another process, the simulator) one update was measured at ~950 ms instead of ~20.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from lgr2_ros.rl.core.obs_encoding import ENCODINGS
+
+
+@dataclass
+class Config:
+    preset: str = "cpu"
+    # networks
+    hidden: int = 256
+    layers: int = 3
+    activation: str = "relu"
+    # SAC
+    batch_size: int = 256
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    alpha_lr: float = 3e-4
+    gamma: float = 0.98
+    polyak: float = 0.95  # weight of the old target in target <- polyak * target + (1 - polyak) * online
+    alpha: float = 0.05
+    learn_alpha: bool = True
+    target_entropy: float | None = None  # None: -action_dim
+    clip_target: bool = True  # clip TD targets to the return range of a 0/-1 reward, [-1/(1-gamma), 0]
+    # replay + HER
+    buffer_size: int = 1_000_000
+    relabel_k: int = 4
+    # observation normalisation
+    clip_obs: float = 200.0
+    norm_eps: float = 0.01
+    norm_clip: float = 5.0
+    # what the networks see of the observation (obs_encoding.py): "raw", or "maze_layout" (wall
+    # lines and gate centres in place of the maze's wall cells)
+    obs_encoding: str = "raw"
+    # exploration
+    random_eps: float = 0.2
+    noise_eps: float = 0.0
+    warmup_steps: int = 1000  # uniformly random actions before the first update
+    # schedule
+    total_steps: int = 200_000
+    episodes_per_cycle: int = 2
+    utd: float = 1.0  # gradient updates per collected environment step
+    updates_per_cycle: int = 0  # > 0 overrides utd with a fixed count (the paper's n_batches)
+    eval_every_steps: int = 10_000
+    eval_episodes: int = 20
+    checkpoint_every_steps: int = 20_000
+    # one demonstration + behaviour cloning (Nair et al. 2018, with the Q-filter)
+    demo_episodes: int = 0
+    demo_batch: int = 64
+    bc_weight: float = 1.0
+    q_filter: bool = True
+    # fraction of training episodes that start from a state of the demonstration (demo_starts.py)
+    demo_start_prob: float = 0.0
+    # speed
+    threads: int = 1  # see the module docstring: 2 intra-op threads collapse when the other core is busy
+    bf16: bool | str = "auto"  # True, False, or "auto": on where the CPU has bf16 units (use_bf16)
+    update_mode: str = "fused"  # "fused": one backward + one optimizer step; "sequential": textbook SAC order
+    optimizer_impl: str = "fused"  # torch Adam implementation: "fused", "foreach" or "single"
+    compile: bool = False
+    # free-form options for algorithms registered later (hierarchies), kept in checkpoints
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @property
+    def use_bf16(self) -> bool:
+        """Whether updates run under bf16 autocast on this machine."""
+        return bf16_hardware() if self.bf16 == "auto" else bool(self.bf16)
+
+
+def bf16_hardware() -> bool:
+    """The CPU multiplies bf16 natively (AMX tiles or AVX512-BF16); elsewhere torch emulates it slowly."""
+    import torch
+
+    return bool(torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported())
+
+
+PRESETS: dict[str, dict] = {
+    "cpu": {},
+    "paper": {
+        "hidden": 512,
+        "layers": 3,
+        "activation": "tanh",
+        "batch_size": 1024,
+        "actor_lr": 1e-3,
+        "critic_lr": 1e-3,
+        "buffer_size": 10_000_000,
+        "polyak": 0.8,
+        "alpha": 0.05,
+        "learn_alpha": False,
+        "random_eps": 0.2,
+        "noise_eps": 0.05,
+        "clip_obs": 200.0,
+        "norm_eps": 0.01,
+        "norm_clip": 5.0,
+        "relabel_k": 4,
+        "episodes_per_cycle": 1,
+        "updates_per_cycle": 10,
+        "bf16": False,
+    },
+}
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """``KEY=VALUE`` strings (the CLI's ``--set``) -> a dict of YAML-typed values."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
+    """A preset with ``overrides`` applied; unknown keys are an error, not silently ignored."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}")
+    values = {**PRESETS[preset], **(overrides or {}), "preset": preset}
+    known = {f.name for f in dataclasses.fields(Config)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(f"unknown config keys {unknown}")
+    if not 0.0 <= float(values.get("demo_start_prob", 0.0)) <= 1.0:
+        raise ValueError(f"demo_start_prob must be in [0, 1], got {values['demo_start_prob']!r}")
+    if values.get("obs_encoding", "raw") not in ENCODINGS:
+        raise ValueError(f"obs_encoding must be one of {list(ENCODINGS)}, got {values['obs_encoding']!r}")
+    if values.get("bf16", "auto") not in (True, False, "auto"):
+        raise ValueError(f"bf16 must be true, false or auto, got {values['bf16']!r}")
+    return Config(**values)
+
+
+def load_config(path: str | Path, preset: str | None = None) -> Config:
+    """YAML file of overrides; its ``preset`` key (or the argument) picks the base."""
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping of config keys")
+    base = preset or data.pop("preset", "cpu")
+    data.pop("preset", None)
+    return make_config(base, data)
+
+
+def save_config(cfg: Config, path: str | Path) -> None:
+    Path(path).write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))

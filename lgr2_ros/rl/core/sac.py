@@ -1,0 +1,294 @@
+"""Goal-conditioned SAC: tanh-Gaussian actor, fused twin critics, polyak targets.
+
+The default ``fused`` update computes the critic, actor (+ behaviour cloning) and
+temperature losses from one forward pass and takes one backward pass and one Adam step
+over all parameters (the actor's Q-term goes through the critic with detached weights,
+so each loss still reaches only its own parameters; the actor sees the critic from
+before this step's critic update, a one-step lag that costs nothing measurable). The
+``sequential`` mode is the textbook order (critic step, then actor step on the updated
+critic), kept for comparison. Metrics stay torch tensors: nothing in the update calls
+``.item()``, so there is no host sync per step.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+
+import numpy as np
+import torch
+
+from lgr2_ros.rl.core.config import Config
+from lgr2_ros.rl.core.networks import EnsembleCritic, TanhGaussianActor
+from lgr2_ros.rl.core.normalizer import Normalizer
+from lgr2_ros.rl.core.obs_encoding import ObsEncoding
+from lgr2_ros.rl.core.replay import Batch
+
+METRICS = ("critic_loss", "actor_loss", "alpha", "q_mean", "entropy", "bc_loss", "bc_fraction")
+
+
+def _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction) -> torch.Tensor:
+    """One detached tensor in METRICS order: read once per cycle, never ``.item()`` per update."""
+    return torch.stack(
+        [
+            critic_loss.detach(),
+            actor_loss.detach(),
+            alpha,
+            q.detach().mean(),
+            -logp.detach().mean(),
+            bc_loss.detach(),
+            bc_fraction,
+        ]
+    )
+
+
+def _adam(params, lrs: list[float], impl: str) -> torch.optim.Adam:
+    groups = [{"params": list(p), "lr": lr} for p, lr in zip(params, lrs, strict=True)]
+    kwargs = {"fused": {"fused": True}, "foreach": {"foreach": True}, "single": {"foreach": False}}
+    if impl not in kwargs:
+        raise ValueError(f"unknown optimizer_impl {impl!r}")
+    return torch.optim.Adam(groups, **kwargs[impl])
+
+
+class SACAgent:
+    """SAC on inputs [normalised obs, normalised goal]; actions in the env's box."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        goal_dim: int,
+        act_dim: int,
+        cfg: Config,
+        action_low: np.ndarray | None = None,
+        action_high: np.ndarray | None = None,
+        reward_low: float | None = -1.0,
+        return_low: float | None = None,
+    ) -> None:
+        """``reward_low``: the most negative reward of one step (-1 for the sparse rewards, -k for
+        k summed lower-level rewards); TD targets are clipped to [reward_low / (1 - gamma), 0]
+        with ``clip_target``, and None leaves them unclipped below. ``return_low`` replaces that
+        floor where a finite horizon bounds the return more tightly (HAC's [-H, 0])."""
+        self.cfg = cfg
+        self.obs_dim, self.goal_dim, self.act_dim = obs_dim, goal_dim, act_dim
+        low = np.full(act_dim, -1.0) if action_low is None else np.asarray(action_low, np.float64)
+        high = np.full(act_dim, 1.0) if action_high is None else np.asarray(action_high, np.float64)
+        self.action_scale, self.action_bias = (high - low) / 2.0, (high + low) / 2.0
+        self.encoding = ObsEncoding(cfg.obs_encoding, obs_dim)
+        self.obs_norm = Normalizer(self.encoding.dim, cfg.norm_eps, cfg.norm_clip)
+        self.goal_norm = Normalizer(goal_dim, cfg.norm_eps, cfg.norm_clip)
+        in_dim = self.encoding.dim + goal_dim
+        self.actor = TanhGaussianActor(in_dim, act_dim, cfg.hidden, cfg.layers, cfg.activation)
+        self.critic = EnsembleCritic(in_dim + act_dim, cfg.hidden, cfg.layers, 2, cfg.activation)
+        self.critic_target = EnsembleCritic(in_dim + act_dim, cfg.hidden, cfg.layers, 2, cfg.activation)
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.critic_target.requires_grad_(False)
+        self.log_alpha = torch.tensor(float(np.log(cfg.alpha)), requires_grad=cfg.learn_alpha)
+        self.target_entropy = float(-act_dim if cfg.target_entropy is None else cfg.target_entropy)
+        actor_p, critic_p = list(self.actor.parameters()), list(self.critic.parameters())
+        alpha_p = [self.log_alpha] if cfg.learn_alpha else []
+        if cfg.update_mode == "fused":
+            groups = [(actor_p, cfg.actor_lr), (critic_p, cfg.critic_lr)]
+            groups += [(alpha_p, cfg.alpha_lr)] if alpha_p else []
+            self.optimizers = [_adam([g for g, _ in groups], [lr for _, lr in groups], cfg.optimizer_impl)]
+        elif cfg.update_mode == "sequential":
+            self.optimizers = [
+                _adam([critic_p], [cfg.critic_lr], cfg.optimizer_impl),
+                _adam([actor_p], [cfg.actor_lr], cfg.optimizer_impl),
+            ]
+            self.optimizers += [_adam([alpha_p], [cfg.alpha_lr], cfg.optimizer_impl)] if alpha_p else []
+        else:
+            raise ValueError(f"unknown update_mode {cfg.update_mode!r}")
+        self._online = critic_p
+        self._target = list(self.critic_target.parameters())
+        self.target_low = -float("inf") if reward_low is None else reward_low / (1.0 - cfg.gamma)
+        if return_low is not None:
+            self.target_low = float(return_low)
+        self.updates = 0
+        self._fused_losses = torch.compile(self._losses) if cfg.compile else self._losses
+
+    # ---- inputs -----------------------------------------------------------------------------------
+    def inputs(self, obs: np.ndarray | torch.Tensor, goal: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """Network input for batches of raw obs and goals (arrays or tensors): encoded, clipped,
+        normalised, joined."""
+        obs = torch.as_tensor(self.encoding(obs), dtype=torch.float32)
+        obs = obs.clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
+        goal = torch.as_tensor(goal, dtype=torch.float32).clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
+        return torch.cat([self.obs_norm.normalize(obs), self.goal_norm.normalize(goal)], dim=-1)
+
+    def _autocast(self):
+        if self.cfg.use_bf16:
+            return torch.autocast("cpu", dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+    def update_normalizers(self, obs: np.ndarray, goals: np.ndarray) -> None:
+        self.obs_norm.update(np.clip(self.encoding(obs), -self.cfg.clip_obs, self.cfg.clip_obs))
+        self.goal_norm.update(np.clip(goals, -self.cfg.clip_obs, self.cfg.clip_obs))
+
+    @torch.inference_mode()
+    def act(self, obs: np.ndarray, goal: np.ndarray, deterministic: bool = False) -> np.ndarray:
+        """Batched actions (N, act_dim) for obs (N, obs_dim) and goals (N, goal_dim), in env units."""
+        x = self.inputs(obs, goal)
+        a = self.actor.deterministic(x) if deterministic else self.actor.sample(x)
+        return a.double().numpy() * self.action_scale + self.action_bias
+
+    def unit_action(self, action: np.ndarray) -> torch.Tensor:
+        """Actions in env units (as replay stores them) -> the networks' [-1, 1], float32."""
+        unit = (np.asarray(action, np.float64) - self.action_bias) / self.action_scale
+        return torch.from_numpy(unit.astype(np.float32))
+
+    @torch.inference_mode()
+    def q_value(self, obs: np.ndarray, goal: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """(N,) the critic's estimate (min over the ensemble) for actions (N, act_dim) in env units:
+        what the learner believes an action is worth, to tell a critic that cannot rank actions
+        from an actor that does not follow it."""
+        x = self.inputs(obs, goal)
+        return self.critic(x, self.unit_action(action)).min(0).values.double().numpy()
+
+    # ---- update -----------------------------------------------------------------------------------
+    def _tensors(self, batch: Batch, demo: Batch | None):
+        parts = [batch] if demo is None else [batch, demo]
+
+        def cat(name: str) -> torch.Tensor:
+            return torch.from_numpy(np.concatenate([getattr(p, name) for p in parts]))
+
+        act = self.unit_action(np.concatenate([p.action for p in parts]))
+        ones = [np.ones(p.reward.shape[0], np.float32) if p.discount is None else p.discount for p in parts]
+        discount = self.cfg.gamma * torch.from_numpy(np.concatenate(ones).astype(np.float32))
+        return cat("obs"), cat("goal"), act, cat("reward"), cat("next_obs"), discount
+
+    def _target_q(
+        self, nx: torch.Tensor, reward: torch.Tensor, discount: torch.Tensor, alpha: torch.Tensor
+    ) -> torch.Tensor:
+        with torch.no_grad():
+            na, nlogp, _ = self.actor(nx)
+            tq = self.critic_target(nx, na).min(0).values.float() - alpha * nlogp.float()
+            y = reward + discount * tq
+            return y.clamp(self.target_low, 0.0) if self.cfg.clip_target else y
+
+    def _critic_loss(self, x, act, y) -> tuple[torch.Tensor, torch.Tensor]:
+        q = self.critic(x, act).float()
+        return 0.5 * (q - y).pow(2).mean(1).sum(), q
+
+    def _actor_loss(self, x, act, q_data, alpha, n_demo: int):
+        pa, logp, mean_a = self.actor(x)
+        qpi = self.critic(x, pa, detach=True).min(0).values.float()
+        logp = logp.float()
+        actor_loss = (alpha * logp - qpi).mean()
+        bc_loss = torch.zeros(())
+        bc_fraction = torch.zeros(())
+        if n_demo:
+            d = slice(x.shape[0] - n_demo, None)
+            keep = torch.ones(n_demo)
+            if self.cfg.q_filter:
+                keep = (q_data.detach().min(0).values[d] > qpi.detach()[d]).float()
+            per = (mean_a[d].float() - act[d]).pow(2).sum(-1)
+            bc_loss = (per * keep).sum() / n_demo
+            bc_fraction = keep.mean()
+            actor_loss = actor_loss + self.cfg.bc_weight * bc_loss
+        return actor_loss, logp, bc_loss, bc_fraction
+
+    def _alpha_loss(self, logp: torch.Tensor) -> torch.Tensor:
+        return -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
+
+    def _losses(self, obs, goal, act, reward, next_obs, discount, n_demo: int):
+        """All losses of one fused update; returns (total loss, metrics)."""
+        alpha = self.log_alpha.detach().exp()
+        x, nx = self.inputs(obs, goal), self.inputs(next_obs, goal)
+        with self._autocast():
+            y = self._target_q(nx, reward, discount, alpha)
+            critic_loss, q = self._critic_loss(x, act, y)
+            actor_loss, logp, bc_loss, bc_fraction = self._actor_loss(x, act, q, alpha, n_demo)
+            total = critic_loss + actor_loss
+            if self.cfg.learn_alpha:
+                total = total + self._alpha_loss(logp)
+        metrics = _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction)
+        return total, metrics
+
+    def update(self, batch: Batch, demo: Batch | None = None) -> torch.Tensor:
+        """One gradient step; returns the metrics named in ``METRICS`` as one tensor (no host sync)."""
+        obs, goal, act, reward, next_obs, discount = self._tensors(batch, demo)
+        n_demo = 0 if demo is None else demo.obs.shape[0]
+        if self.cfg.update_mode == "fused":
+            total, metrics = self._fused_losses(obs, goal, act, reward, next_obs, discount, n_demo)
+            opt = self.optimizers[0]
+            opt.zero_grad(set_to_none=True)
+            total.backward()
+            opt.step()
+        else:
+            metrics = self._sequential_update(obs, goal, act, reward, next_obs, discount, n_demo)
+        self.soft_update()
+        self.updates += 1
+        return metrics
+
+    def _sequential_update(self, obs, goal, act, reward, next_obs, discount, n_demo: int) -> torch.Tensor:
+        alpha = self.log_alpha.detach().exp()
+        x, nx = self.inputs(obs, goal), self.inputs(next_obs, goal)
+        with self._autocast():
+            y = self._target_q(nx, reward, discount, alpha)
+            critic_loss, q = self._critic_loss(x, act, y)
+        self.optimizers[0].zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.optimizers[0].step()
+        with self._autocast():
+            actor_loss, logp, bc_loss, bc_fraction = self._actor_loss(x, act, q, alpha, n_demo)
+        self.optimizers[1].zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.optimizers[1].step()
+        if self.cfg.learn_alpha:
+            self.optimizers[2].zero_grad(set_to_none=True)
+            self._alpha_loss(logp).backward()
+            self.optimizers[2].step()
+        return _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction)
+
+    @torch.no_grad()
+    def soft_update(self) -> None:
+        """target <- polyak * target + (1 - polyak) * online, as one fused foreach op."""
+        torch._foreach_lerp_(self._target, self._online, 1.0 - self.cfg.polyak)
+
+    # ---- state ------------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "log_alpha": self.log_alpha.detach().clone(),
+            "optimizers": [o.state_dict() for o in self.optimizers],
+            "obs_norm": self.obs_norm.state_dict(),
+            "goal_norm": self.goal_norm.state_dict(),
+            "updates": self.updates,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        for opt, s in zip(self.optimizers, state["optimizers"], strict=True):
+            opt.load_state_dict(s)
+        self.obs_norm.load_state_dict(state["obs_norm"])
+        self.goal_norm.load_state_dict(state["goal_norm"])
+        self.updates = int(state["updates"])
+
+
+def update_flops(obs_dim: int, goal_dim: int, act_dim: int, hidden: int, layers: int, batch: int) -> float:
+    """Analytic FLOPs (2 per multiply-add) of one fused update's matmuls, forward and backward.
+
+    Forward: actor on s and s', twin critics on (s, a), on (s, pi(s)) and the twin targets on
+    (s', pi(s')). Backward: weight and input gradients (2x forward) for the actor on s and the
+    critics on (s, a), except the first layer's input gradient, which nothing needs; input
+    gradients only (1x forward) through the detached critics on (s, pi(s)).
+    """
+    in_dim = obs_dim + goal_dim
+
+    def macs(d_in: int, d_out: int) -> tuple[int, int]:
+        dims = [d_in] + [hidden] * layers + [d_out]
+        total = sum(a * b for a, b in itertools.pairwise(dims))
+        return total, total - dims[0] * dims[1]  # all layers, layers after the first
+
+    actor, actor_tail = macs(in_dim, 2 * act_dim)
+    critic, critic_tail = macs(in_dim + act_dim, 1)
+    critic, critic_tail = 2 * critic, 2 * critic_tail
+    forward = 2 * actor + 3 * critic
+    backward = (actor + actor_tail) + (critic + critic_tail) + critic
+    return 2.0 * batch * (forward + backward)

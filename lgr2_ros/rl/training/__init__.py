@@ -1,0 +1,1 @@
+"""The one training loop (trainer, checkpoints, metrics CSV), demonstration starts, the SAC benchmark."""

@@ -1,0 +1,287 @@
+"""The training loop: cycles of episode collection and gradient updates, with evaluation,
+metrics, atomic checkpoints and exact resume.
+
+A cycle collects ``episodes_per_cycle`` episodes, then takes ``utd`` updates per collected
+step (fractions carry over) or a fixed ``updates_per_cycle``. Training episode i is reset
+with a seed derived from (seed, i), and checkpoints are taken only between cycles, so the
+checkpoint (algorithm state, RNG states, counters) is the whole state: a run killed at any
+moment and resumed from its last checkpoint continues bit for bit as if never stopped.
+Evaluation runs the deterministic policy on a fixed set of seeded episodes in its own
+environment and touches no training RNG.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from lgr2_ros.envs import make as make_env
+from lgr2_ros.rl.algos.base import Algorithm
+from lgr2_ros.rl.algos.registry import algorithm_class
+from lgr2_ros.rl.core.allocator import tune_allocator
+from lgr2_ros.rl.core.config import Config, save_config
+from lgr2_ros.rl.core.evaluation import evaluate
+from lgr2_ros.rl.core.seeds import EVAL_SEED
+from lgr2_ros.rl.training.demo_starts import DemoStarts, demo_starts
+
+CHECKPOINT = "checkpoint.pt"
+METRICS_CSV = "metrics.csv"
+# Config keys a resumed run may change (more steps, other logging cadence, other thread count).
+RESUMABLE_CHANGES = {"total_steps", "eval_every_steps", "eval_episodes", "checkpoint_every_steps", "threads"}
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+
+
+def atomic_torch_save(obj: object, path: Path) -> None:
+    """Write to a temporary file in the same folder, then rename: a kill never leaves half a file."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+class MetricsLog:
+    """Wide CSV (one row per evaluation) that survives resume: rows past the checkpoint are dropped."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.fields: list[str] = []
+        self.rows: list[dict] = []
+        if path.exists():
+            with path.open(newline="") as f:
+                reader = csv.DictReader(f)
+                self.fields = list(reader.fieldnames or [])
+                self.rows = list(reader)
+
+    def truncate(self, step: int) -> None:
+        self.rows = [r for r in self.rows if int(float(r["step"])) <= step]
+        self._rewrite()
+
+    def append(self, row: dict) -> None:
+        new = [k for k in row if k not in self.fields]
+        self.rows.append(row)
+        if new or not self.path.exists():
+            self.fields += new
+            self._rewrite()
+            return
+        with self.path.open("a", newline="") as f:
+            csv.DictWriter(f, self.fields, restval="").writerow(row)
+
+    def _rewrite(self) -> None:
+        tmp = self.path.with_suffix(".tmp")
+        with tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, self.fields, restval="")
+            writer.writeheader()
+            writer.writerows(self.rows)
+        os.replace(tmp, self.path)
+
+
+class Trainer:
+    def __init__(
+        self,
+        task: str,
+        algo: str,
+        seed: int,
+        cfg: Config,
+        out_dir: str | Path,
+        progress: bool = True,
+        tensorboard: bool = True,
+        env_factory: Callable[[], gym.Env] | None = None,
+    ) -> None:
+        self.task, self.algo_name, self.seed, self.cfg = task, algo, seed, cfg
+        self.out = Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.progress, self.tensorboard = progress, tensorboard
+        torch.set_num_threads(cfg.threads)
+        tune_allocator()
+        torch.manual_seed(seed)
+        # env_factory (e.g. the ROS graph): one environment; evaluations run between its episodes
+        self.env = env_factory() if env_factory is not None else make_env(task)
+        self.eval_env = self.env if env_factory is not None else make_env(task)
+        self.algo: Algorithm = algorithm_class(algo)(self.env, task, cfg, seed)
+        # training episodes only; evaluation and the algorithm's own demonstrations start as usual
+        self.train_env: gym.Env = self.env
+        if cfg.demo_start_prob > 0:
+            self.train_env = demo_starts(self.env, max(1, cfg.demo_episodes), seed, cfg.demo_start_prob)
+        self.counters = {
+            "steps": 0,
+            "episodes": 0,
+            "cycles": 0,
+            "update_credit": 0.0,
+            "next_eval": cfg.eval_every_steps,
+            "next_checkpoint": cfg.checkpoint_every_steps,
+        }
+        self.window: dict[str, list[float]] = {}
+        self.last_eval: dict = {}
+        self.log = MetricsLog(self.out / METRICS_CSV)
+        if (self.out / CHECKPOINT).exists():
+            self.load_checkpoint()
+        else:
+            self.log.truncate(-1)
+        save_config(cfg, self.out / "config.yaml")
+
+    # ---- checkpoints ------------------------------------------------------------------------------
+    def checkpoint(self) -> None:
+        atomic_torch_save(
+            {
+                "task": self.task,
+                "algo": self.algo_name,
+                "seed": self.seed,
+                "config": self.cfg.to_dict(),
+                "counters": dict(self.counters),
+                "window": self.window,
+                "last_eval": self.last_eval,
+                "torch_rng": torch.get_rng_state(),
+                "state": self.algo.state_dict(),
+            },
+            self.out / CHECKPOINT,
+        )
+
+    def load_checkpoint(self) -> None:
+        ckpt = torch.load(self.out / CHECKPOINT, map_location="cpu", weights_only=False)
+        for key, mine in (("task", self.task), ("algo", self.algo_name), ("seed", self.seed)):
+            if ckpt[key] != mine:
+                raise ValueError(
+                    f"{self.out / CHECKPOINT} is a run with {key}={ckpt[key]!r}, not {mine!r}; "
+                    "use another --out"
+                )
+        changed = {k for k, v in self.cfg.to_dict().items() if ckpt["config"].get(k) != v} - RESUMABLE_CHANGES
+        if changed:
+            raise ValueError(
+                f"{self.out / CHECKPOINT} was trained with different settings for {sorted(changed)}"
+            )
+        self.algo.load_state_dict(ckpt["state"])
+        self.counters = ckpt["counters"]
+        self.window, self.last_eval = ckpt["window"], ckpt["last_eval"]
+        torch.set_rng_state(ckpt["torch_rng"])
+        self.log.truncate(self.counters["steps"])
+
+    # ---- one cycle --------------------------------------------------------------------------------
+    def _record(self, values: dict[str, float]) -> None:
+        for k, v in values.items():
+            self.window.setdefault(k, []).append(float(v))
+
+    def cycle(self) -> int:
+        """Collect, then update; returns the environment steps taken."""
+        cfg, c = self.cfg, self.counters
+        steps = 0
+        for _ in range(cfg.episodes_per_cycle):
+            warm = c["steps"] < cfg.warmup_steps
+            stats = self.algo.collect_episode(self.train_env, episode_seed(self.seed, c["episodes"]), warm)
+            if isinstance(self.train_env, DemoStarts):
+                stats = {**stats, "demo_start": float(self.train_env.start_tick >= 0)}
+            c["steps"] += int(stats["steps"])
+            c["episodes"] += 1
+            steps += int(stats["steps"])
+            self._record(
+                {
+                    "train/success_rate": stats["success"],
+                    "train/return_mean": stats["return"],
+                    **{f"train/{k}": v for k, v in stats.items() if k not in ("steps", "success", "return")},
+                }
+            )
+        if c["steps"] >= cfg.warmup_steps:
+            if cfg.updates_per_cycle > 0:
+                n = cfg.updates_per_cycle
+            else:
+                c["update_credit"] += cfg.utd * steps
+                n = int(c["update_credit"])
+                c["update_credit"] -= n
+            self._record(self.algo.update(n))
+        c["cycles"] += 1
+        return steps
+
+    def evaluate(self) -> dict:
+        result = evaluate(self.eval_env, self.algo.eval_policy(), self.cfg.eval_episodes, EVAL_SEED)
+        self.last_eval = {"step": self.counters["steps"], **result}
+        return result
+
+    # ---- the loop ---------------------------------------------------------------------------------
+    def train(self, target: float | None = None, max_seconds: float = math.inf) -> dict:
+        """Train to ``cfg.total_steps``, or until an evaluation reaches ``target`` success or
+        ``max_seconds`` have passed; returns the last evaluation. Exports to ``<out>/policy``."""
+        cfg, c = self.cfg, self.counters
+        t0 = time.perf_counter()
+        writer = None
+        if self.tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            writer = SummaryWriter(str(self.out / "tb"), purge_step=c["steps"])
+        bar = tqdm(
+            total=cfg.total_steps,
+            initial=c["steps"],
+            unit="step",
+            disable=not self.progress,
+            dynamic_ncols=True,
+            desc=f"{self.algo_name}/{self.task}/s{self.seed}",
+        )
+        t_last, s_last = time.perf_counter(), c["steps"]
+        try:
+            while c["steps"] < cfg.total_steps and time.perf_counter() - t0 < max_seconds:
+                bar.update(self.cycle())
+                if c["steps"] >= c["next_eval"] or c["steps"] >= cfg.total_steps:
+                    now = time.perf_counter()
+                    rate = (c["steps"] - s_last) / max(now - t_last, 1e-9)
+                    row = self._log_row(rate, writer)
+                    t_last, s_last = time.perf_counter(), c["steps"]
+                    c["next_eval"] = (c["steps"] // cfg.eval_every_steps + 1) * cfg.eval_every_steps
+                    bar.set_postfix(success=f"{row['eval/success_rate']:.2f}", sps=f"{rate:.0f}")
+                    if target is not None and row["eval/success_rate"] >= target:
+                        break
+                if c["steps"] >= c["next_checkpoint"]:
+                    self.checkpoint()
+                    c["next_checkpoint"] = (
+                        c["steps"] // cfg.checkpoint_every_steps + 1
+                    ) * cfg.checkpoint_every_steps
+        finally:
+            bar.close()
+            if writer is not None:
+                writer.close()
+        self.checkpoint()
+        self.algo.export(
+            self.out / "policy",
+            {"training_steps": c["steps"], "eval_success": self.last_eval.get("success_rate")},
+        )
+        return self.last_eval
+
+    def close(self) -> None:
+        self.env.close()
+        if self.eval_env is not self.env:
+            self.eval_env.close()
+
+    def _log_row(self, rate: float, writer) -> dict:
+        c = self.counters
+        result = self.evaluate()
+        row = {
+            "step": c["steps"],
+            "episodes": c["episodes"],
+            "updates": getattr(self.algo, "updates", ""),
+            "steps_per_s": round(rate, 2),
+            **{f"eval/{k}": v for k, v in result.items() if k not in ("episodes", "seed")},
+        }
+        row |= {k: float(np.mean(v)) for k, v in self.window.items() if v}
+        self.window = {}
+        row = {k: (round(v, 6) if isinstance(v, float) and math.isfinite(v) else v) for k, v in row.items()}
+        self.log.append(row)
+        if writer is not None:
+            for k, v in row.items():
+                if k != "step" and isinstance(v, int | float):
+                    writer.add_scalar(k, v, c["steps"])
+            writer.flush()
+        return row
