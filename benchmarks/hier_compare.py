@@ -41,7 +41,7 @@ from lgr2_ros.rl.core.seeds import HELD_OUT_SEED
 METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
 TASKS = ("maze", "pick_place")
 DEMO_TASKS = ("pick_place", "bin", "kitchen")
-GOAL_SUCCESS = 0.8  # the issue's success goal for LGR2 on maze and pick_place
+GOAL_SUCCESS = 0.8  # LGR2's success goal on maze and pick_place
 FIRST_GOAL = f"first_step_success_ge_{GOAL_SUCCESS}"
 EASY = {"hidden": 64, "batch_size": 128, "warmup_steps": 300}
 
@@ -122,7 +122,7 @@ def last_step(path: Path) -> int | None:
 
 def finished(grid: list[tuple[str, str, int]], runs: Path, steps: int) -> list[tuple[str, str, int]]:
     """The runs of the grid that reached ``steps``; the others are named on stderr and left out,
-    so a grid trained across several sessions reports what is complete."""
+    so a grid trained in several sittings reports what is complete."""
     done = []
     for t, a, s in grid:
         run = run_dir(runs, t, a, s)

@@ -8,7 +8,7 @@ whether the gripper came within eps of g* at any tick (and after how many k-tick
 first did), and whether it ever left its start room. Episodes are counted in ``--bins`` slices of
 training order, so the counts show whether arrivals behind a wall grow as training goes on. They
 tell a critic that lacks the data apart from one that has it and still does not rank the asks
-(session 16: ~200 arrivals per run, a median of 8 segments each; docs/hierarchies.md).
+(~200 arrivals per run, a median of 8 segments each).
 
     .venv/bin/python benchmarks/hier_replay_census.py "runs/reach_wall/maze/lgr2+subgoal_reach=2.0/seed0"
 """

@@ -9,6 +9,7 @@ import pytest
 from lgr2_ros.envs import make as make_env
 from lgr2_ros.rl.algos.goal_exploration import GoalExploration
 from lgr2_ros.rl.algos.l2r import L2R
+from lgr2_ros.rl.algos.options import FlatOptions, parse_options
 from lgr2_ros.rl.core.config import make_config
 
 LOW = np.array([1.0, 0.4, 0.42], np.float32)
@@ -57,8 +58,12 @@ def test_warmup_always_draws() -> None:
 
 def test_options_off_by_default_and_checked() -> None:
     env = make_env("maze")
-    assert GoalExploration.from_config(make_config("cpu"), env, 225) is None
-    on = GoalExploration.from_config(make_config("cpu", {"extra": {"goal_explore_eps": 0.2}}), env, 225)
+
+    def explore(extra: dict) -> GoalExploration | None:
+        return GoalExploration.from_options(parse_options(FlatOptions, extra, "sac"), env, 225)
+
+    assert explore({}) is None
+    on = explore({"goal_explore_eps": 0.2})
     assert on is not None and on.k == 15  # the hierarchies' k for the maze
     np.testing.assert_array_equal(on.low, env.unwrapped.subgoal_low)
     for extra, name in (
@@ -68,7 +73,7 @@ def test_options_off_by_default_and_checked() -> None:
         ({"goal_explore_eps": 0.2, "goal_explore_k": 2.5}, "goal_explore_k"),
     ):
         with pytest.raises(ValueError, match=name):
-            GoalExploration.from_config(make_config("cpu", {"extra": extra}), env, 225)
+            explore(extra)
 
 
 def test_l2r_stores_the_explored_goals() -> None:

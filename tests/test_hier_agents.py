@@ -1,4 +1,4 @@
-"""Each hierarchy-issue algorithm trains end to end through the core trainer and exports a policy
+"""Each hierarchy-family algorithm (and DAC) trains end to end through the core trainer and exports a policy
 that loads without it; subgoals stay in their box; DAC's absorbing states and export fold."""
 
 from __future__ import annotations

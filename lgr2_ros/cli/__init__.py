@@ -47,4 +47,3 @@ def main(argv: list[str] | None = None) -> int:
     module.add_arguments(parser)
     args = parser.parse_args(rest)
     return int(module.run(args) or 0)
-

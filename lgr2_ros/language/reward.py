@@ -26,9 +26,8 @@ itself, minus 1.
   the task's sparse reward.
 
 The reward depends only on achieved goals, goals and the observed layout, never on the
-policy, so relabelled higher-level transitions stay stationary (DESIGN.md section 5). For
-HER the goal argument replaces g* per sample; the waypoints, tolerance and weights stay
-those of the instruction.
+policy, so relabelled higher-level transitions stay stationary. For HER the goal argument
+replaces g* per sample; the waypoints, tolerance and weights stay those of the instruction.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 llama-cpp-python has no wheel for this platform; it compiles from source. On the Xeons with
 AMX that this project targets it must be built without the native/AMX paths, or it
-segfaults (DESIGN.md section 3):
+segfaults:
 
     CMAKE_ARGS="-DGGML_NATIVE=OFF -DGGML_AMX_TILE=OFF -DGGML_AMX_INT8=OFF" \
         pip install --no-binary llama-cpp-python llama-cpp-python

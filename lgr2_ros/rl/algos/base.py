@@ -15,18 +15,22 @@ from typing import ClassVar
 import gymnasium as gym
 import numpy as np
 
+from lgr2_ros.rl.algos.options import NoOptions, parse_options
 from lgr2_ros.rl.core.config import Config
 from lgr2_ros.rl.core.evaluation import Policy
 
 
 class Algorithm(ABC):
-    """One trainable agent for one task. Subclasses set ``name`` and ``kind`` (export format)."""
+    """One trainable agent for one task. Subclasses set ``name``, ``kind`` (export format) and
+    ``Options``, the dataclass of their options (parsed from ``cfg.extra`` into ``self.opts``)."""
 
     name: ClassVar[str]
     kind: ClassVar[str] = "flat"
+    Options: ClassVar[type] = NoOptions
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         self.env, self.task, self.cfg, self.seed = env, task, cfg, seed
+        self.opts = parse_options(type(self).Options, cfg.extra, self.name)
         spaces = env.observation_space
         self.obs_dim = spaces["observation"].shape[0]
         self.goal_dim = spaces["desired_goal"].shape[0]

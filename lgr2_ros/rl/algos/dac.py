@@ -28,6 +28,7 @@ from torch import nn
 
 from lgr2_ros.rl.algos.base import Algorithm
 from lgr2_ros.rl.algos.demos import collect_demonstrations, demonstration_metadata, demonstration_weights
+from lgr2_ros.rl.algos.options import DACOptions
 from lgr2_ros.rl.core import policy_io
 from lgr2_ros.rl.core.config import Config
 from lgr2_ros.rl.core.obs_encoding import ObsEncoding
@@ -121,10 +122,11 @@ class Discriminator(nn.Module):
 
 class DAC(Algorithm):
     name: ClassVar[str] = "dac"
+    Options: ClassVar[type] = DACOptions
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         super().__init__(env, task, cfg, seed)
-        self.gp_weight = float(cfg.extra.get("gp_weight", 10.0))
+        self.gp_weight = float(self.opts.gp_weight)
         self.rng = np.random.default_rng(seed)
         # Observations are encoded once, when stored: the absorbing state is all zeros *after* the
         # encoding (a zero wall grid is no layout), so the agent itself sees them as they come.

@@ -8,7 +8,7 @@ only difference: at every k-th tick, with probability ``eps`` (always during war
 hierarchy's uniform warm-up subgoals), the actor is conditioned for the next k ticks on a goal
 drawn uniformly from the task's subgoal box, and that goal is what the episode stores.
 
-Options (``cfg.extra``): ``goal_explore_eps`` (0, the default, is off: the paper's L2R) and
+Options (``FlatOptions``): ``goal_explore_eps`` (0, the default, is off: the paper's L2R) and
 ``goal_explore_k`` (ticks per drawn goal; default round(sqrt(horizon)), the hierarchies' k).
 """
 
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from lgr2_ros.rl.core.config import Config
+from lgr2_ros.rl.algos.options import FlatOptions
 from lgr2_ros.world.tasks import default_k
 
 Act = Callable[[dict[str, np.ndarray]], np.ndarray]
@@ -34,13 +34,11 @@ class GoalExploration:
     high: np.ndarray
 
     @classmethod
-    def from_config(cls, cfg: Config, env: gym.Env, horizon_steps: int) -> GoalExploration | None:
-        """None when off; a bad value is an error that names the option."""
-        eps = cfg.extra.get("goal_explore_eps", 0.0)
-        if isinstance(eps, bool) or not isinstance(eps, float | int) or not 0.0 <= eps <= 1.0:
-            raise ValueError(f"goal_explore_eps must lie in [0, 1], got {eps!r}")
-        k = cfg.extra.get("goal_explore_k", default_k(horizon_steps))
-        if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= horizon_steps:
+    def from_options(cls, opts: FlatOptions, env: gym.Env, horizon_steps: int) -> GoalExploration | None:
+        """None when off; a k longer than the episode is an error that names the option."""
+        eps = opts.goal_explore_eps
+        k = default_k(horizon_steps) if opts.goal_explore_k is None else opts.goal_explore_k
+        if not 1 <= k <= horizon_steps:
             raise ValueError(f"goal_explore_k must be a whole number in 1..{horizon_steps}, got {k!r}")
         if eps == 0.0:
             return None

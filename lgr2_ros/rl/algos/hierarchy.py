@@ -8,11 +8,10 @@ reward -1{||achieved - subgoal|| > eps} from the task's ``compute_reward``) acts
 tick. The subclasses differ only in what they store for the higher level and how it is
 rewarded (``high_replay``), which is the question the paper asks.
 
-Options live in ``cfg.extra`` (the core's free-form config slot), see ``HierOptions``.
-Non-stationarity is measured as in DESIGN.md section 5: the mean distance between each
-subgoal and the achieved goal k ticks later, per episode, and the higher-level reward
-drift: the higher-level rows of one fixed probe episode re-simulated from their saved
-MuJoCo states under the current and under an earlier lower policy, and re-scored.
+Options are ``options.HierOptions`` (``cfg.extra``). Non-stationarity is measured as the mean
+distance between each subgoal and the achieved goal k ticks later, per episode, and the
+higher-level reward drift: the higher-level rows of one fixed probe episode re-simulated from
+their saved MuJoCo states under the current and under an earlier lower policy, and re-scored.
 """
 
 from __future__ import annotations
@@ -41,9 +40,10 @@ from lgr2_ros.rl.algos.demos import (
     demonstration_metadata,
     demonstration_weights,
 )
+from lgr2_ros.rl.algos.options import HierOptions
 from lgr2_ros.rl.core import policy_io
 from lgr2_ros.rl.core.config import Config
-from lgr2_ros.rl.core.high_replay import SCORE_ON, HighReplay, HighRows
+from lgr2_ros.rl.core.high_replay import HighReplay, HighRows
 from lgr2_ros.rl.core.replay import EpisodeReplay, FinalGoalReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.core.rollout import Episode
 from lgr2_ros.rl.core.sac import METRICS, SACAgent
@@ -51,73 +51,6 @@ from lgr2_ros.world.maze_route import Mazes
 from lgr2_ros.world.tasks import default_k
 
 KIND = "hierarchical"
-
-
-@dataclass(frozen=True)
-class HierOptions:
-    """Hierarchy settings, read from ``cfg.extra``.
-
-    ``k``: ticks per subgoal (default round(sqrt(horizon)): 15 maze, 7 pick_place, 8 bin,
-    17 kitchen, as DESIGN.md section 4). ``high_updates_ratio``: higher-level updates per
-    lower-level update (the higher level sees k times fewer transitions). ``rphi_on``:
-    LGR2 scores the reached state or the subgoal (see high_replay). ``subgoal_test_prob``:
-    HAC's subgoal-testing rate lambda. ``drift_every``: episodes between reward-drift
-    measurements (0: off). ``subgoal_radius``: None for subgoals anywhere in the box (the
-    paper's), or r for offsets within [-r, r] of where the segment starts (``SubgoalSpace``).
-    ``subgoal_reach`` (maze): None, or R to cut every subgoal to a straight move of at most R that
-    stops short of the walls (``SubgoalSpace``). ``high_relabel_k``: hindsight goals per real
-    one at the higher level of LGR2 and HAC (None: ``cfg.relabel_k``, as the lower level), so the
-    higher level's share of real final goals can be raised without touching the lower level's HER.
-    ``low_final_goal_p``: share of lower-level samples conditioned on the episode's final goal g*
-    instead of the subgoal (0: none, the paper's), so the lower level learns far goals whatever
-    the higher level asks (``FinalGoalReplay``). ``high_gamma``: the higher level's discount per
-    segment (None: ``cfg.gamma``, as the lower level's per tick). One higher-level step spans k
-    ticks, so the semi-MDP discount of the lower level's horizon is gamma**k; a smaller one bounds
-    the higher critic's returns to a few segments, where the per-tick gamma asks it to tell apart
-    values near -1/(1 - gamma) that differ by a fraction of one reward. ``high_n_step``: segments
-    summed into one higher-level return before it bootstraps (1: the paper's one-step target;
-    ``HighReplay``), so a success behind a wall reaches the ask that led there in fewer updates.
-    """
-
-    k: int
-    rphi_on: str = "subgoal"
-    high_updates_ratio: float = 0.5
-    subgoal_test_prob: float = 0.3
-    drift_every: int = 25
-    subgoal_radius: float | None = None
-    subgoal_reach: float | None = None
-    high_relabel_k: int | None = None
-    low_final_goal_p: float = 0.0
-    high_gamma: float | None = None
-    high_n_step: int = 1
-
-    PASSTHROUGH: ClassVar[tuple[str, ...]] = ("reward_params",)
-
-    @classmethod
-    def from_config(cls, cfg: Config, horizon_steps: int) -> HierOptions:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(cfg.extra) - names - set(cls.PASSTHROUGH))
-        if unknown:
-            raise ValueError(f"unknown hierarchy options in cfg.extra: {unknown}; known: {sorted(names)}")
-        values = {k: v for k, v in cfg.extra.items() if k in names}
-        values.setdefault("k", default_k(horizon_steps))
-        opts = cls(**values)
-        if not 1 <= opts.k <= horizon_steps:
-            raise ValueError(f"k={opts.k} must lie in 1..{horizon_steps} (the episode length)")
-        if opts.rphi_on not in SCORE_ON:
-            raise ValueError(f"rphi_on must be one of {SCORE_ON}, got {opts.rphi_on!r}")
-        hk = opts.high_relabel_k
-        if hk is not None and (isinstance(hk, bool) or not isinstance(hk, int) or hk < 0):
-            raise ValueError(f"high_relabel_k must be a whole number >= 0, got {hk!r}")
-        if not 0.0 <= opts.low_final_goal_p < 1.0:
-            raise ValueError(f"low_final_goal_p must lie in [0, 1), got {opts.low_final_goal_p}")
-        hg = opts.high_gamma
-        if hg is not None and (isinstance(hg, bool) or not isinstance(hg, float | int) or not 0.0 < hg < 1.0):
-            raise ValueError(f"high_gamma must lie in (0, 1), got {hg!r}")
-        n = opts.high_n_step
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ValueError(f"high_n_step must be a whole number >= 1, got {n!r}")
-        return opts
 
 
 class SubgoalSpace:
@@ -391,13 +324,14 @@ class Hierarchical(Algorithm):
     """Two SAC levels; subclasses define the higher-level rows, their reward and how it is re-scored."""
 
     kind: ClassVar[str] = KIND
+    Options: ClassVar[type] = HierOptions
     rows_per_segment: ClassVar[int] = 1  # HAC: a hindsight-action row and maybe a penalty row
     uses_subgoal_tests: ClassVar[bool] = False
 
     def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         super().__init__(env, task, cfg, seed)
         self.horizon = horizon(env)
-        self.opts = HierOptions.from_config(cfg, self.horizon)
+        self.opts = self.opts.resolved(self.horizon, default_k(self.horizon))
         self.k = self.opts.k
         self.space = SubgoalSpace.of(env, self.opts.subgoal_radius, self.opts.subgoal_reach)
         self.rng = np.random.default_rng(seed)

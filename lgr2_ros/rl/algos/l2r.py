@@ -3,7 +3,7 @@
 The paper's L2R optimises the translated reward with MuJoCo MPC; here, as in the paper's
 comparison (section 5), an RL agent replaces the MPC. The reward parameters come from the
 language stage (``RewardParams`` JSON, e.g. written by ``lgr2 translate``) given as
-``cfg.extra["reward_params"]`` (a path or a dict); HER replaces g* per sample while the
+the ``reward_params`` option (a path or a dict); HER replaces g* per sample while the
 instruction's tolerance, waypoints and weights stay. Without parameters, r_phi is the
 task's sparse reward, which is also what default RewardParams compile to.
 """
@@ -17,8 +17,8 @@ from typing import ClassVar
 import gymnasium as gym
 import numpy as np
 
+from lgr2_ros.rl.algos.options import L2ROptions
 from lgr2_ros.rl.algos.sac_her import SACHER
-from lgr2_ros.rl.core.config import Config
 from lgr2_ros.rl.core.replay import RewardFn, env_reward_fn
 
 
@@ -50,11 +50,11 @@ def reward_floor(reward_params: dict | None) -> float | None:
 
 class L2R(SACHER):
     name: ClassVar[str] = "l2r"
+    Options: ClassVar[type] = L2ROptions
 
-    def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
-        reward_fn, self.reward_params = language_reward(env, cfg.extra.get("reward_params"))
-        floor = reward_floor(self.reward_params)
-        super().__init__(env, task, cfg, seed, reward_fn=reward_fn, reward_low=floor)
+    def reward(self) -> tuple[RewardFn, float | None]:
+        reward_fn, self.reward_params = language_reward(self.env, self.opts.reward_params)
+        return reward_fn, reward_floor(self.reward_params)
 
     def metadata(self, info: dict) -> dict:
         return {

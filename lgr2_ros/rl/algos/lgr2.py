@@ -1,34 +1,45 @@
 """LGR2 (Algorithm 1) and its LGR2-No-HER ablation.
 
-The higher level's stored reward (the sum of the k lower rewards, which depends on the
-lower policy that collected it) is never used: every sampled row is re-scored by the
-language reward r_phi, and with HER its final goal is replaced by an achieved goal of the
-same higher-level trajectory and r_phi recomputed for it. r_phi comes from the language
-stage's ``RewardParams`` (``cfg.extra["reward_params"]``, a JSON path or dict, as for
-L2R); without one it is the task's sparse reward, which is what default parameters compile
-to. ``rphi_on`` picks what r_phi scores: the state reached k ticks later or the subgoal.
+The higher level's stored reward (the sum of the k lower rewards, which depends on the lower
+policy that collected it) is never used: every sampled row is re-scored by the language reward
+r_phi, and with HER its final goal is replaced by an achieved goal of the same higher-level
+trajectory and r_phi recomputed for it. r_phi comes from the language stage's ``RewardParams``
+(the ``reward_params`` option, a JSON path or dict, as for L2R); without one it is the task's
+sparse reward, which is what default parameters compile to. ``rphi_on`` picks what r_phi scores:
+the state reached k ticks later or the subgoal.
 """
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import ClassVar
 
-import gymnasium as gym
 import numpy as np
 
 from lgr2_ros.rl.algos.hierarchy import Hierarchical
 from lgr2_ros.rl.algos.l2r import language_reward, reward_floor
-from lgr2_ros.rl.core.config import Config
+from lgr2_ros.rl.algos.options import LGR2Options
 from lgr2_ros.rl.core.replay import RewardFn
 
 
 class LGR2(Hierarchical):
     name: ClassVar[str] = "lgr2"
+    Options: ClassVar[type] = LGR2Options
     hindsight: ClassVar[bool] = True
 
-    def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
-        self.r_phi, self.reward_params = language_reward(env, cfg.extra.get("reward_params"))
-        super().__init__(env, task, cfg, seed)
+    @cached_property
+    def _language(self) -> tuple[RewardFn, dict | None]:
+        """r_phi and its parameters, built from the options on first use (the hierarchy's replay
+        asks for them while it is being built)."""
+        return language_reward(self.env, self.opts.reward_params)
+
+    @property
+    def r_phi(self) -> RewardFn:
+        return self._language[0]
+
+    @property
+    def reward_params(self) -> dict | None:
+        return self._language[1]
 
     def high_reward(self) -> tuple[RewardFn | None, str, int]:
         return self.r_phi, self.opts.rphi_on, self.high_relabel_k if self.hindsight else 0

@@ -27,6 +27,7 @@ from lgr2_ros.rl.algos.demos import (
     demonstration_weights,
 )
 from lgr2_ros.rl.algos.goal_exploration import GoalExploration
+from lgr2_ros.rl.algos.options import FlatOptions
 from lgr2_ros.rl.core import policy_io
 from lgr2_ros.rl.core.config import Config
 from lgr2_ros.rl.core.replay import EpisodeReplay, RewardFn, env_reward_fn
@@ -49,22 +50,14 @@ class AgentPolicy:
 
 class SACHER(Algorithm):
     name: ClassVar[str] = "sac"
+    Options: ClassVar[type] = FlatOptions
 
-    def __init__(
-        self,
-        env: gym.Env,
-        task: str,
-        cfg: Config,
-        seed: int,
-        reward_fn: RewardFn | None = None,
-        reward_low: float | None = -1.0,
-    ) -> None:
-        """``reward_low``: the most negative reward of one step, None when unbounded (see SACAgent)."""
+    def __init__(self, env: gym.Env, task: str, cfg: Config, seed: int) -> None:
         super().__init__(env, task, cfg, seed)
         self.horizon = horizon(env)
-        self.reward_fn = reward_fn or env_reward_fn(env)
+        self.reward_fn, reward_low = self.reward()
         self.rng = np.random.default_rng(seed)
-        self.goal_explore = GoalExploration.from_config(cfg, env, self.horizon)
+        self.goal_explore = GoalExploration.from_options(self.opts, env, self.horizon)
         self.agent = SACAgent(
             self.obs_dim, self.goal_dim, self.act_dim, cfg, self.act_low, self.act_high, reward_low
         )
@@ -83,6 +76,10 @@ class SACHER(Algorithm):
             self.demo_episodes = collect_demonstrations(env, cfg.demo_episodes, seed)
             self.demos = demo_buffer(self.demo_episodes, self.horizon, self.reward_fn, cfg.relabel_k)
             self.agent.update_normalizers(*demo_arrays(self.demo_episodes))
+
+    def reward(self) -> tuple[RewardFn, float | None]:
+        """The reward HER relabels with, and its most negative one-step value (None: unbounded)."""
+        return env_reward_fn(self.env), -1.0
 
     @property
     def updates(self) -> int:
