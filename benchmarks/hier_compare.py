@@ -37,6 +37,7 @@ from tqdm import tqdm
 
 from lgr2_ros.rl.core.config import parse_overrides
 from lgr2_ros.rl.core.seeds import HELD_OUT_SEED
+from lgr2_ros.rl.training.metrics import write_rows
 
 METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
 TASKS = ("maze", "pick_place")
@@ -259,13 +260,6 @@ def print_tables(methods: list[dict], steps: int, fresh: int) -> None:
             )
 
 
-def write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-
-
 def plot(run_dirs: list[Path], out: Path, title: str, metric: str = "eval/success_rate") -> None:
     """Curves of ``metric`` (mean and std over seeds) of these runs, through `lgr2 plot`."""
     cmd = [
@@ -339,9 +333,9 @@ def main() -> None:
         for row in tqdm(summary, desc=f"fresh evaluation, {args.fresh} episodes per run"):
             run = run_dir(runs, row["task"], row["algo"], row["seed"])
             row["fresh_success"] = fresh_success(run, row["task"], args.fresh)
-    write_csv(results / "summary.csv", summary)
+    write_rows(results / "summary.csv", summary)
     methods = by_method(summary)
-    write_csv(results / "by_method.csv", methods)
+    write_rows(results / "by_method.csv", methods)
     print_tables(methods, args.steps, args.fresh)
     for t, a, sd in grid:  # the per-run CSVs travel with the results (checkpoints stay in runs/)
         src = run_dir(runs, t, a, sd) / "metrics.csv"

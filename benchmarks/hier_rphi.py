@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from lgr2_ros.rl.core.config import make_config
+from lgr2_ros.rl.training.metrics import write_rows
 from lgr2_ros.rl.training.trainer import METRICS_CSV, Trainer
 
 EASY = {"hidden": 64, "batch_size": 128, "warmup_steps": 300}
@@ -76,10 +77,7 @@ def main() -> None:
                 steps = args.easy_steps if task == "easy_maze" else args.pick_steps
                 rows.append(run(task, rphi_on, seed, steps, out))
                 print(rows[-1], flush=True)
-                with summary.open("w", newline="") as f:
-                    w = csv.DictWriter(f, list(rows[0]))
-                    w.writeheader()
-                    w.writerows(rows)
+                write_rows(summary, rows)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ environment and touches no training RNG.
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import tempfile
@@ -33,6 +32,7 @@ from lgr2_ros.rl.core.config import Config, save_config
 from lgr2_ros.rl.core.evaluation import evaluate
 from lgr2_ros.rl.core.seeds import EVAL_SEED
 from lgr2_ros.rl.training.demo_starts import DemoStarts, demo_starts
+from lgr2_ros.rl.training.metrics import MetricsLog
 
 CHECKPOINT = "checkpoint.pt"
 METRICS_CSV = "metrics.csv"
@@ -54,42 +54,6 @@ def atomic_torch_save(obj: object, path: Path) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-
-
-class MetricsLog:
-    """Wide CSV (one row per evaluation) that survives resume: rows past the checkpoint are dropped."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.fields: list[str] = []
-        self.rows: list[dict] = []
-        if path.exists():
-            with path.open(newline="") as f:
-                reader = csv.DictReader(f)
-                self.fields = list(reader.fieldnames or [])
-                self.rows = list(reader)
-
-    def truncate(self, step: int) -> None:
-        self.rows = [r for r in self.rows if int(float(r["step"])) <= step]
-        self._rewrite()
-
-    def append(self, row: dict) -> None:
-        new = [k for k in row if k not in self.fields]
-        self.rows.append(row)
-        if new or not self.path.exists():
-            self.fields += new
-            self._rewrite()
-            return
-        with self.path.open("a", newline="") as f:
-            csv.DictWriter(f, self.fields, restval="").writerow(row)
-
-    def _rewrite(self) -> None:
-        tmp = self.path.with_suffix(".tmp")
-        with tmp.open("w", newline="") as f:
-            writer = csv.DictWriter(f, self.fields, restval="")
-            writer.writeheader()
-            writer.writerows(self.rows)
-        os.replace(tmp, self.path)
 
 
 class Trainer:
