@@ -77,7 +77,7 @@ class Config:
     update_mode: str = "fused"  # "fused": one backward + one optimizer step; "sequential": textbook SAC order
     optimizer_impl: str = "fused"  # torch Adam implementation: "fused", "foreach" or "single"
     compile: bool = False
-    # free-form options for algorithms registered later (hierarchies), kept in checkpoints
+    # the algorithm's own options (rl.algos.options: one typed dataclass per algorithm), kept in checkpoints
     extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
