@@ -2,15 +2,18 @@
 
 The same graph ``lgr2 bringup`` starts, for machines with a full ROS 2 install (ros2 launch
 is not available from the PyPI wheels). Hardware: pass ``sim:=false`` and run the arm driver
-and realsense2_camera instead of sim_bridge; they must speak the topic contract in the README.
+and realsense2_camera instead of sim_bridge; they must speak the topic contract of docs/ros.md.
+The arguments, their defaults and every node's parameters (the lockstep rule included) come
+from lgr2_ros.graph.defaults, as bringup's do; ``evaluate:=N`` runs N episodes (recorded to
+``bag:=DIR`` when given) and shuts the launch down when they are done.
 """
 
 from __future__ import annotations
 
 try:
-    from launch.actions import DeclareLaunchArgument
-    from launch.conditions import IfCondition
-    from launch.substitutions import LaunchConfiguration, PythonExpression
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
+    from launch.launch_context import LaunchContext
+    from launch.substitutions import LaunchConfiguration
     from launch_ros.actions import Node
 
     from launch import LaunchDescription
@@ -19,73 +22,34 @@ except ImportError as exc:  # this file is only meaningful under ros2 launch
         f"lgr2.launch.py needs a ROS 2 install with launch_ros ({exc}); use 'lgr2 bringup'"
     ) from exc
 
-ARGS = {
-    "task": "pick_place",
-    "mode": "realtime",
-    "policy": "expert",
-    "backend": "rules",
-    "poses": "ground_truth",
-    "seed": "0",
-    "camera_rate_hz": "0.0",
-    "sim": "true",
-    "perception": "false",
-    "rt_priority": "0",
-}
+from lgr2_ros.graph.defaults import choices_from_strings, graph_params, launch_arguments
+
+ARGS = launch_arguments()
+
+
+def _nodes(context: LaunchContext) -> list[Node]:
+    choices = choices_from_strings({k: LaunchConfiguration(k).perform(context) for k in ARGS})
+    actions = []
+    for node, params in graph_params(choices).items():
+        extra = {}
+        if node == "evaluate":  # its summary line on the screen, and the graph down after it
+            extra = {"output": "screen", "on_exit": [Shutdown(reason="evaluate finished")]}
+        actions.append(
+            Node(
+                package="lgr2_ros",
+                executable=node,
+                # an empty string is no parameter value for launch_ros; the node's default is empty
+                parameters=[{k: v for k, v in params.items() if v != ""}],
+                **extra,
+            )
+        )
+    return actions
 
 
 def generate_launch_description() -> LaunchDescription:
-    c = {k: LaunchConfiguration(k) for k in ARGS}
-    sim_time = {"use_sim_time": c["sim"]}
-    lockstep = PythonExpression(["'", c["mode"], "' == 'lockstep'"])
-    watchdog = PythonExpression(["0.0 if ", lockstep, " else 0.1"])
-    subgoal_sync = PythonExpression(["'stamp' if ", lockstep, " else 'latest'"])
     return LaunchDescription(
         [
             *(DeclareLaunchArgument(k, default_value=v) for k, v in ARGS.items()),
-            Node(
-                package="lgr2_ros",
-                executable="sim_bridge",
-                condition=IfCondition(c["sim"]),
-                parameters=[
-                    {
-                        "task": c["task"],
-                        "mode": c["mode"],
-                        "seed": c["seed"],
-                        "camera_rate_hz": c["camera_rate_hz"],
-                        "rt_priority": c["rt_priority"],
-                    }
-                ],
-            ),
-            Node(
-                package="lgr2_ros",
-                executable="perception",
-                condition=IfCondition(c["perception"]),
-                parameters=[{"task": c["task"], **sim_time}],
-            ),
-            Node(
-                package="lgr2_ros",
-                executable="language",
-                parameters=[{"task": c["task"], "backend": c["backend"]}],
-            ),
-            Node(
-                package="lgr2_ros",
-                executable="planner",
-                parameters=[{"task": c["task"], "policy": c["policy"], "poses": c["poses"], **sim_time}],
-            ),
-            Node(
-                package="lgr2_ros",
-                executable="controller",
-                parameters=[
-                    {
-                        "task": c["task"],
-                        "policy": c["policy"],
-                        "poses": c["poses"],
-                        "watchdog_timeout": watchdog,
-                        "subgoal_sync": subgoal_sync,
-                        "rt_priority": c["rt_priority"],
-                        **sim_time,
-                    }
-                ],
-            ),
+            OpaqueFunction(function=_nodes),
         ]
     )

@@ -1,4 +1,8 @@
-"""What every node shares: declared parameters, a status publisher, a QoS audit, the spin wrapper."""
+"""What every node shares: declared parameters, a status publisher, a QoS audit, the spin wrapper.
+
+A node declares its row of lgr2_ros.graph.defaults.NODE_DEFAULTS, the table the launchers
+read too.
+"""
 
 from __future__ import annotations
 
@@ -18,6 +22,7 @@ from rclpy.subscription import Subscription
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.graph.defaults import NODE_DEFAULTS
 
 
 class Lgr2Node(Node):
@@ -36,7 +41,10 @@ class Lgr2Node(Node):
 
     QOS_AUDIT_PERIOD = 5.0
 
-    def __init__(self, name: str, defaults: dict[str, Any]) -> None:
+    def __init__(self, name: str, defaults: dict[str, Any] | None = None) -> None:
+        """Declares ``defaults``, or this node's row of the defaults table when not given."""
+        if defaults is None:
+            defaults = NODE_DEFAULTS.get(name, {})
         self._endpoints: list[tuple[str, str, QoSProfile]] = []
         self._reported: set[tuple[str, bytes]] = set()
         super().__init__(name, start_parameter_services=name == "sim_bridge")

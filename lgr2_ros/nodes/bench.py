@@ -30,6 +30,7 @@ from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, names
 from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.graph.defaults import GraphChoices, graph_params
 from lgr2_ros.graph.supervisor import Graph
 from lgr2_ros.world import workspace as ws
 
@@ -51,22 +52,10 @@ def _measure(
     mode: str, seconds: float, task: str, log_dir: Path, rt_priority: int = 0
 ) -> list[dict[str, str]]:
     graph = Graph(log_dir / f"{mode}_{rt_priority}")
-    sim = {"use_sim_time": True}
-    rt = {"rt_priority": rt_priority}
-    graph.start("sim_bridge", {"task": task, "mode": mode, "stats_period": 1.0, **rt})
-    graph.start("language", {"task": task})
-    graph.start("planner", {"task": task, **sim})
-    lockstep = mode == "lockstep"
-    graph.start(
-        "controller",
-        {
-            "task": task,
-            "watchdog_timeout": 0.0 if lockstep else 0.1,
-            "subgoal_sync": "stamp" if lockstep else "latest",
-            **rt,
-            **sim,
-        },
-    )
+    nodes = graph_params(GraphChoices(task=task, mode=mode, rt_priority=rt_priority))
+    nodes["sim_bridge"]["stats_period"] = 1.0
+    for node, params in nodes.items():
+        graph.start(node, params)
     node = rclpy.create_node(f"bench_{os.getpid()}")
     stats: list[dict[str, str]] = []
     lock = threading.Lock()

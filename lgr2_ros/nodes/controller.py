@@ -32,24 +32,10 @@ from lgr2_ros.nodes._state_inputs import StateInputs
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.maze_layout import MazeLayout
 
-DEFAULTS = {
-    "task": "pick_place",
-    "policy": "expert",
-    "poses": "ground_truth",
-    "max_speed": LimitConfig.max_speed,
-    "max_accel": LimitConfig.max_accel,
-    "watchdog_timeout": 0.1,
-    "rt_priority": 0,
-    "watchdog_period": 0.02,
-    "subgoal_sync": "latest",
-    "use_fixed_velocity": False,
-    "fixed_velocity": 0.0,
-}
-
 
 class Controller(Lgr2Node):
     def __init__(self) -> None:
-        super().__init__("controller", DEFAULTS)
+        super().__init__("controller")
         task = self.param("task")
         fixed = float(self.param("fixed_velocity")) if self.param("use_fixed_velocity") else None
         self.builder = ObservationBuilder(task, fixed_velocity=fixed)

@@ -22,15 +22,11 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from std_srvs.srv import SetBool, Trigger
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_recorder, profile
@@ -39,32 +35,15 @@ from lgr2_ros.bagio.recorder import BagRecorder
 from lgr2_ros.graph.episodes import instruction_for, max_ticks
 from lgr2_ros.graph.state import required_inputs
 from lgr2_ros.nodes._common import Lgr2Node
-
-DEFAULTS = {
-    "task": "pick_place",
-    "episodes": 3,
-    "seed": 0,
-    "bag": "",
-    "summary": "",
-    "max_ticks": 0,
-    "graph_timeout": 60.0,
-    "ack_timeout": 30.0,
-    "episode_timeout": 120.0,
-    "record_images": True,
-}
-
+from lgr2_ros.nodes._sim_client import SimClient, StopRequestedError
 
 # After pausing the bridge, how long to let messages already sent arrive before scoring.
 SETTLE_S = 0.1
 
 
-class StopRequestedError(Exception):
-    """SIGINT/SIGTERM arrived: stop at once, keep what was recorded."""
-
-
 class Evaluate(Lgr2Node):
     def __init__(self, stop: threading.Event) -> None:
-        super().__init__("evaluate", DEFAULTS)
+        super().__init__("evaluate")
         self.stop = stop
         self.task = self.param("task")
         self._lock = threading.Lock()
@@ -95,9 +74,7 @@ class Evaluate(Lgr2Node):
                 raw=True,
             )
         self.instruction_pub = self.create_publisher(String, names.INSTRUCTION, profile(names.RELIABLE))
-        self.reset_cli = self.create_client(Trigger, names.RESET)
-        self.pause_cli = self.create_client(SetBool, names.PAUSE)
-        self.param_cli = self.create_client(SetParameters, "/sim_bridge/set_parameters")
+        self.sim = SimClient(self, timeout=10.0, stop=stop)
         self.results: list[dict] = []
 
     # -- recording and live tracking (executor thread) ------------------------------------------
@@ -162,40 +139,6 @@ class Evaluate(Lgr2Node):
                     raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
                 self._wake.wait(min(left, 0.05))
 
-    def _call(self, client, request, what: str, timeout: float = 10.0):
-        deadline = time.monotonic() + timeout
-        while not client.service_is_ready():  # not wait_for_service: it would not see SIGINT
-            if self.stop.is_set():
-                raise StopRequestedError
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"the service for {what} is not available (is sim_bridge running?)")
-            time.sleep(0.01)
-        future = client.call_async(request)
-        deadline = time.monotonic() + timeout
-        while not future.done():
-            if self.stop.is_set():
-                raise StopRequestedError
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"{what} did not answer within {timeout:g} s")
-            time.sleep(0.002)
-        return future.result()
-
-    def _pause(self, on: bool) -> None:
-        self._call(self.pause_cli, SetBool.Request(data=on), "pause")
-
-    def _set_seed(self, seed: int) -> None:
-        req = SetParameters.Request(
-            parameters=[
-                ParameterMsg(
-                    name="seed",
-                    value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=seed),
-                )
-            ]
-        )
-        res = self._call(self.param_cli, req, "set seed")
-        if not res.results[0].successful:
-            raise RuntimeError(f"sim_bridge refused seed {seed}: {res.results[0].reason}")
-
     def wait_for_graph(self, timeout: float = 60.0) -> None:
         """Until the language and planner nodes listen to instructions (publishing earlier loses
         them) and every per-tick topic the episode metrics read has a matched publisher here.
@@ -227,12 +170,9 @@ class Evaluate(Lgr2Node):
             time.sleep(0.02)
 
     def run_episode(self, index: int) -> dict:
-        self._pause(True)
-        self._set_seed(int(self.param("seed")) + index)
-        res = self._call(self.reset_cli, Trigger.Request(), "reset")
-        if not res.success:
-            raise RuntimeError(f"reset failed: {res.message}")
-        ep = data.load_json("episode", res.message)
+        self.sim.pause(True)
+        self.sim.set_parameters({"seed": int(self.param("seed")) + index})
+        ep = self.sim.reset()
         text = instruction_for(self.task, ep)
         with self._lock:
             seen = len(self._statuses)
@@ -277,13 +217,13 @@ class Evaluate(Lgr2Node):
             goal=ack.values["goal"],  # what the live metrics use, so the bag report needs no
             tolerance=ack.values["tolerance"],  # other topic to have arrived first
         )
-        self._pause(False)
+        self.sim.pause(False)
         try:
             self._wait(
                 lambda: self._done_stamp is not None, float(self.param("episode_timeout")), "the episode"
             )
         finally:
-            self._pause(True)
+            self.sim.pause(True)
         time.sleep(SETTLE_S)  # halves of ticks already in flight still land (and may end it earlier)
         with self._lock:
             epd, end = self._episode, self._done_stamp

@@ -11,19 +11,14 @@ differences of poses, as on a real arm. Spaces and the sparse reward are the tas
 from __future__ import annotations
 
 import threading
-import time
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool, Trigger
 
 import lgr2_ros.envs as lgr2_envs
 from lgr2_msgs_py import convert, data, names
@@ -31,21 +26,20 @@ from lgr2_msgs_py.qos import for_publisher
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot
 from lgr2_ros.graph.supervisor import Graph
 from lgr2_ros.nodes._common import Lgr2Node
+from lgr2_ros.nodes._sim_client import SimClient
 from lgr2_ros.nodes._state_inputs import StateInputs
 from lgr2_ros.world.maze_layout import MazeLayout
 
 
 class _AdapterNode(Lgr2Node):
-    def __init__(self, task: str) -> None:
+    def __init__(self, task: str, timeout: float) -> None:
         super().__init__("gym_adapter", {})
         self.cond = threading.Condition()
         self.latest: Snapshot | None = None
         self.layout: MazeLayout | None = None
         self.inputs = StateInputs(self, task, "ground_truth", self._on_tick, self._on_layout)
         self.cmd = self.create_publisher(JointState, names.GRIPPER_CMD, for_publisher(names.GRIPPER_CMD))
-        self.reset_cli = self.create_client(Trigger, names.RESET)
-        self.pause_cli = self.create_client(SetBool, names.PAUSE)
-        self.param_cli = self.create_client(SetParameters, "/sim_bridge/set_parameters")
+        self.sim = SimClient(self, timeout=timeout)
 
     def _on_tick(self, s: Snapshot) -> None:
         with self.cond:
@@ -78,7 +72,7 @@ class RosGraphEnv(gym.Env):
         self._own_context = not rclpy.ok()
         if self._own_context:
             rclpy.init()
-        self.node = _AdapterNode(task)
+        self.node = _AdapterNode(task, timeout)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self._spin = threading.Thread(target=self.executor.spin, daemon=True)
@@ -86,19 +80,6 @@ class RosGraphEnv(gym.Env):
         self.builder = ObservationBuilder(task)
         self.goal = np.zeros(3)
         self._tick: Snapshot | None = None
-
-    def _call(self, client, request, what: str):
-        deadline = time.monotonic() + self.timeout
-        while not client.service_is_ready():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"{what}: no sim_bridge (or arm driver) offers the service")
-            time.sleep(0.01)
-        future = client.call_async(request)
-        while not future.done():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"{what} did not answer within {self.timeout:g} s")
-            time.sleep(0.0005)
-        return future.result()
 
     def _wait_tick(self, after: int) -> Snapshot:
         n = self.node
@@ -120,20 +101,9 @@ class RosGraphEnv(gym.Env):
             raise ValueError("reset options do not travel over the graph; use the bridge's seed")
         super().reset(seed=seed)
         if seed is not None:
-            req = SetParameters.Request(
-                parameters=[
-                    ParameterMsg(
-                        name="seed",
-                        value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=int(seed)),
-                    )
-                ]
-            )
-            self._call(self.node.param_cli, req, "set seed")
+            self.node.sim.set_parameters({"seed": int(seed)})
         before = self.node.latest.stamp_ns if self.node.latest is not None else -1
-        res = self._call(self.node.reset_cli, Trigger.Request(), "reset")
-        if not res.success:
-            raise RuntimeError(f"reset failed: {res.message}")
-        ep = data.load_json("episode", res.message)
+        ep = self.node.sim.reset()
         self.goal = np.asarray(ep["goal"], dtype=float)
         self.builder.reset()
         self._tick = self._wait_tick(max(before, int(ep["stamp_ns"]) - 1))

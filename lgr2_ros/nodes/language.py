@@ -20,12 +20,10 @@ from lgr2_ros.language import TranslationError, translate
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.world.maze_layout import MazeLayout
 
-DEFAULTS = {"task": "pick_place", "backend": "rules"}
-
 
 class Language(Lgr2Node):
     def __init__(self) -> None:
-        super().__init__("language", DEFAULTS)
+        super().__init__("language")
         self.task, self.backend = self.param("task"), self.param("backend")
         self.layout: MazeLayout | None = None
         self._seq = 0

@@ -18,18 +18,10 @@ from lgr2_msgs_py.qos import for_publisher, for_topic
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.perception import PerceptionCore
 
-DEFAULTS = {
-    "task": "pick_place",
-    "extrinsics": [0.0],
-    "min_pixels": 12,
-    "measure_error": True,
-    "report_every": 10,
-}
-
 
 class Perception(Lgr2Node):
     def __init__(self) -> None:
-        super().__init__("perception", DEFAULTS)
+        super().__init__("perception")
         ext = list(self.param("extrinsics"))
         if len(ext) == 7:
             self.camera_pose: tuple[np.ndarray, np.ndarray] | None = (np.array(ext[:3]), np.array(ext[3:]))

@@ -25,12 +25,10 @@ from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.maze_layout import MazeLayout
 from lgr2_ros.world.tasks import spec as task_spec
 
-DEFAULTS = {"task": "pick_place", "k": 0, "policy": "expert", "poses": "ground_truth"}
-
 
 class Planner(Lgr2Node):
     def __init__(self) -> None:
-        super().__init__("planner", DEFAULTS)
+        super().__init__("planner")
         self.task = self.param("task")
         spec, k = self.param("policy"), int(self.param("k"))
         if spec == "expert":

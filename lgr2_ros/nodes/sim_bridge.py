@@ -31,25 +31,10 @@ from lgr2_ros.graph.bridge import LatencyMeter, LockstepGate, SimBridgeCore
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.world import workspace as ws
 
-DEFAULTS = {
-    "task": "pick_place",
-    "seed": 0,
-    "mode": "realtime",
-    "rate_hz": 1.0 / ws.CONTROL_DT,
-    "camera_rate_hz": 0.0,
-    "width": 640,
-    "height": 480,
-    "cmd_timeout": 0.1,
-    "lockstep_resend": 0.5,
-    "start_paused": False,
-    "stats_period": 1.0,
-    "rt_priority": 0,
-}
-
 
 class SimBridge(Lgr2Node):
     def __init__(self) -> None:
-        super().__init__("sim_bridge", DEFAULTS)
+        super().__init__("sim_bridge")
         self.mode = self.param("mode")
         if self.mode not in ("realtime", "lockstep"):
             raise ValueError(f"mode must be realtime or lockstep, got {self.mode!r}")

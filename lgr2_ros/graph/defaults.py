@@ -1,0 +1,192 @@
+"""Every node's parameter defaults, and the graph-level choices that set the nodes' parameters.
+
+One table for the nodes (each declares exactly its row), ``lgr2 bringup`` (its option
+defaults) and launch/lgr2.launch.py (its launch arguments): ``NODE_DEFAULTS``. A launcher
+fills a ``GraphChoices`` and ``graph_params`` turns it into each node's parameters, the
+lockstep rule included: lockstep runs the controller without a watchdog (nothing moves
+without a command anyway) pairing each tick with the subgoal of the same stamp; realtime
+keeps the watchdog and answers with the latest subgoal. Pure Python: no rclpy, no torch,
+so the launch file can import it under ``ros2 launch``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+from lgr2_ros.control.limits import LimitConfig
+from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.tasks import TASKS as TASK_SPECS
+
+NODE_DEFAULTS: dict[str, dict[str, Any]] = {
+    "sim_bridge": {
+        "task": "pick_place",
+        "seed": 0,
+        "mode": "realtime",
+        "rate_hz": 1.0 / ws.CONTROL_DT,
+        "camera_rate_hz": 0.0,
+        "width": 640,
+        "height": 480,
+        "cmd_timeout": 0.1,
+        "lockstep_resend": 0.5,
+        "start_paused": False,
+        "stats_period": 1.0,
+        "rt_priority": 0,
+    },
+    "perception": {
+        "task": "pick_place",
+        "extrinsics": [0.0],
+        "min_pixels": 12,
+        "measure_error": True,
+        "report_every": 10,
+    },
+    "language": {"task": "pick_place", "backend": "rules"},
+    "planner": {"task": "pick_place", "k": 0, "policy": "expert", "poses": "ground_truth"},
+    "controller": {
+        "task": "pick_place",
+        "policy": "expert",
+        "poses": "ground_truth",
+        "max_speed": LimitConfig.max_speed,
+        "max_accel": LimitConfig.max_accel,
+        "watchdog_timeout": 0.1,
+        "rt_priority": 0,
+        "watchdog_period": 0.02,
+        "subgoal_sync": "latest",
+        "use_fixed_velocity": False,
+        "fixed_velocity": 0.0,
+    },
+    "evaluate": {
+        "task": "pick_place",
+        "episodes": 3,
+        "seed": 0,
+        "bag": "",
+        "summary": "",
+        "max_ticks": 0,
+        "graph_timeout": 60.0,
+        "ack_timeout": 30.0,
+        "episode_timeout": 120.0,
+        "record_images": True,
+    },
+}
+
+# What a bringup can run: tasks the graph runs that an instruction can start (the language stage's).
+TASKS = tuple(t.name for t in TASK_SPECS.values() if t.on_graph and t.language)
+MODES = ("realtime", "lockstep")
+POSES = ("ground_truth", "perceived")
+
+# The camera rate the perception node gets when it is started without one (it needs images).
+PERCEPTION_CAMERA_RATE_HZ = 5.0
+
+_BRIDGE, _CONTROLLER = NODE_DEFAULTS["sim_bridge"], NODE_DEFAULTS["controller"]
+
+
+@dataclass(frozen=True)
+class GraphChoices:
+    """What a launcher decides for the whole graph; each default is the nodes' own.
+
+    ``evaluate``: episodes for the evaluate node (0: no evaluate node; the bridge then runs
+    at once instead of waiting paused for the evaluator). ``sim``: a sim_bridge publishes
+    /clock and the other nodes use it (false: an arm driver and wall time).
+    """
+
+    task: str = _BRIDGE["task"]
+    mode: str = _BRIDGE["mode"]
+    policy: str = _CONTROLLER["policy"]
+    backend: str = NODE_DEFAULTS["language"]["backend"]
+    seed: int = _BRIDGE["seed"]
+    poses: str = _CONTROLLER["poses"]
+    perception: bool = False
+    camera_rate_hz: float = _BRIDGE["camera_rate_hz"]
+    width: int = _BRIDGE["width"]
+    height: int = _BRIDGE["height"]
+    watchdog_timeout: float = _CONTROLLER["watchdog_timeout"]
+    rt_priority: int = _BRIDGE["rt_priority"]
+    evaluate: int = 0
+    bag: str = NODE_DEFAULTS["evaluate"]["bag"]
+    sim: bool = True
+
+
+def controller_sync(mode: str, watchdog_timeout: float) -> dict[str, Any]:
+    """The lockstep rule: the controller's watchdog and subgoal pairing for a bridge ``mode``."""
+    lockstep = mode == "lockstep"
+    return {
+        "watchdog_timeout": 0.0 if lockstep else float(watchdog_timeout),
+        "subgoal_sync": "stamp" if lockstep else "latest",
+    }
+
+
+def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
+    """Node name -> parameters, in start order (evaluate, when there is one, last)."""
+    sim_time = {"use_sim_time": c.sim}
+    camera = c.camera_rate_hz
+    if c.perception and camera <= 0:
+        camera = PERCEPTION_CAMERA_RATE_HZ
+    nodes: dict[str, dict[str, Any]] = {}
+    if c.sim:
+        nodes["sim_bridge"] = {
+            "task": c.task,
+            "seed": c.seed,
+            "mode": c.mode,
+            "camera_rate_hz": float(camera),
+            "width": c.width,
+            "height": c.height,
+            "start_paused": c.evaluate > 0,
+            "rt_priority": c.rt_priority,
+        }
+    nodes["language"] = {"task": c.task, "backend": c.backend}
+    nodes["planner"] = {"task": c.task, "policy": c.policy, "poses": c.poses, **sim_time}
+    nodes["controller"] = {
+        "task": c.task,
+        "policy": c.policy,
+        "poses": c.poses,
+        **controller_sync(c.mode, c.watchdog_timeout),
+        "rt_priority": c.rt_priority,
+        **sim_time,
+    }
+    if c.perception:
+        nodes["perception"] = {"task": c.task, **sim_time}
+    if c.evaluate > 0:
+        nodes["evaluate"] = {
+            "task": c.task,
+            "episodes": c.evaluate,
+            "seed": c.seed,
+            "bag": c.bag,
+            **sim_time,
+        }
+    return nodes
+
+
+def _launch_text(value: object) -> str:
+    return ("true" if value else "false") if isinstance(value, bool) else str(value)
+
+
+def launch_arguments() -> dict[str, str]:
+    """The launch file's arguments: every graph choice, with its default as launch text."""
+    return {f.name: _launch_text(f.default) for f in fields(GraphChoices)}
+
+
+_EXPECTED = {bool: "true or false", int: "an integer", float: "a number", str: "text"}
+
+
+def choices_from_strings(values: Mapping[str, str]) -> GraphChoices:
+    """A ``GraphChoices`` from launch-configuration text (missing names keep their defaults)."""
+    kw: dict[str, Any] = {}
+    for f in fields(GraphChoices):
+        if f.name not in values:
+            continue
+        text = str(values[f.name]).strip()
+        kind = type(f.default)
+        try:
+            if kind is bool:
+                if text.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError(text)
+                kw[f.name] = text.lower() in ("true", "1")
+            else:
+                kw[f.name] = kind(text)
+        except ValueError:
+            raise ValueError(f"{f.name}:={text!r}: expected {_EXPECTED[kind]}") from None
+    for name, allowed in (("task", TASKS), ("mode", MODES), ("poses", POSES)):
+        if name in kw and kw[name] not in allowed:
+            raise ValueError(f"{name}:={kw[name]!r}: one of {', '.join(allowed)}")
+    return GraphChoices(**kw)
