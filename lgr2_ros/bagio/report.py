@@ -1,4 +1,4 @@
-"""``lgr2 bag-report BAG``: the evaluation summary recomputed from a bag alone, and a top view.
+"""``lgr2 bag-report BAG``: the evaluation summary recomputed from a bag alone, and a plot.
 
 Episodes are the windows the evaluator announced on /lgr2/status (``episode_end`` with the
 first and last tick stamps); the task, goal and tolerance are the ones its ``episode_start``
@@ -7,6 +7,11 @@ instead lost the first episode whenever that topic's first message was recorded 
 episode had started, as happens under load); success, time to success, path length and
 jerk are recomputed from the recorded poses and commands with the same code the evaluator
 ran live.
+
+The plot has, per episode, a top view (x [m], y [m]) and, where the goal's height matters
+(every task but the maze: pick_place, bin, reach), a side view of the heights over time
+(z [m] against t [s]) with the goal's z and its tolerance band; one legend names every mark.
+The summary's keys carry their units (``metrics.UNITS``, also in ``--help``).
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import numpy as np
 from rosbags.rosbag2 import Reader
 
 from lgr2_msgs_py import names
-from lgr2_ros.bagio.metrics import EpisodeData, episode_metrics, summarize
+from lgr2_ros.bagio.metrics import UNITS, EpisodeData, episode_metrics, round_episode, summarize
 from lgr2_ros.bagio.recorder import typestore
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.maze_layout import MazeLayout
@@ -132,91 +137,215 @@ def _episodes(msgs: dict) -> list[BagEpisode]:
     return sorted(out, key=lambda e: e.index)
 
 
-def plot(contents: BagContents, out: str | Path) -> Path:
-    """One top-view panel per episode: table, maze walls or bin, goal, gripper and block paths."""
+# colours and labels of the report's legend, one entry per kind of mark
+GRIPPER = "#d62728"
+BLOCK = "#1f77b4"
+GOAL = "#2ca02c"
+BIN = "#2659bf"
+TABLE = "#e8dcc8"
+TABLE_EDGE = "#a08660"
+WALL = "#555555"
+PNG_DPI = 110
+FLAT_TASKS = ("maze", "easy_maze")  # goals on the gripper's travel plane: no side view
+
+
+def _shows_height(task: str) -> bool:
+    """Tasks whose goal height matters (pick_place, bin, reach): they get a side view, z over time."""
+    return task not in FLAT_TASKS
+
+
+def _legend_handles(eps: list[BagEpisode]) -> list:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [
+        Line2D([], [], color=GRIPPER, lw=1.5, label="gripper path"),
+        Line2D([], [], color=GRIPPER, marker="o", ls="none", ms=5, label="gripper start"),
+    ]
+    if any(len(e.object_track) for e in eps):
+        handles += [
+            Line2D([], [], color=BLOCK, lw=1.2, ls="--", label="block path"),
+            Line2D([], [], color=BLOCK, marker="s", ls="none", ms=5, mfc="none", label="block start"),
+        ]
+    handles += [
+        Patch(color=GOAL, alpha=0.35, label="goal g* ± tolerance"),
+        Line2D([], [], color=GOAL, marker="x", ls="none", ms=6, mew=2, label="goal centre"),
+        Line2D([], [], color="k", marker="*", ls="none", ms=8, label="first tick at the goal"),
+    ]
+    if any(e.bin_pos is not None for e in eps):
+        handles.append(Patch(fill=False, edgecolor=BIN, lw=2, label="bin (dotted: rim height)"))
+    if any(e.layout is not None for e in eps):
+        handles.append(Patch(color=WALL, label="maze walls"))
+    handles.append(
+        Patch(facecolor=TABLE, edgecolor=TABLE_EDGE, label=f"table (top at z {ws.TABLE_TOP_Z:.2f} m)")
+    )
+    return handles
+
+
+def _episode_arrays(ep: BagEpisode) -> tuple[np.ndarray, np.ndarray, np.ndarray, int | None]:
+    """Times (s from the first tick), gripper and achieved positions in tick order, and the index
+    of the first tick within tolerance of the goal (None when there is none)."""
+    order = np.argsort(ep.data.stamps_ns, kind="stable")
+    stamps = np.asarray(ep.data.stamps_ns, dtype=np.int64)[order]
+    ee = np.asarray(ep.data.ee, dtype=float).reshape(-1, 3)[order]
+    ach = np.asarray(ep.data.achieved, dtype=float).reshape(-1, 3)[order]
+    t = (stamps - stamps[0]) * 1e-9 if len(stamps) else np.zeros(0)
+    hit = np.flatnonzero(np.linalg.norm(ach - ep.data.goal, axis=1) <= ep.data.tolerance) if len(ach) else []
+    return t, ee, ach, (int(hit[0]) if len(hit) else None)
+
+
+def _top_view(ax, ep: BagEpisode) -> None:
+    from matplotlib.patches import Circle, Rectangle
+
+    ax.add_patch(
+        Rectangle(
+            (ws.X_RANGE[0], ws.Y_RANGE[0]),
+            ws.X_RANGE[1] - ws.X_RANGE[0],
+            ws.Y_RANGE[1] - ws.Y_RANGE[0],
+            color=TABLE,
+            zorder=0,
+        )
+    )
+    if ep.layout is not None:
+        sx, sy = ep.layout.cell_size
+        for r, c in zip(*np.nonzero(ep.layout.grid), strict=True):
+            ax.add_patch(
+                Rectangle(
+                    (ws.MAZE_X_RANGE[0] + c * sx, ws.MAZE_Y_RANGE[0] + r * sy), sx, sy, color=WALL, zorder=1
+                )
+            )
+    if ep.bin_pos is not None:
+        h = ws.BIN_INNER_HALF + ws.BIN_WALL
+        ax.add_patch(
+            Rectangle(
+                (ep.bin_pos[0] - h, ep.bin_pos[1] - h),
+                2 * h,
+                2 * h,
+                fill=False,
+                edgecolor=BIN,
+                lw=2,
+                zorder=2,
+            )
+        )
+    g = ep.data.goal
+    ax.add_patch(Circle((g[0], g[1]), ep.data.tolerance, color=GOAL, alpha=0.35, zorder=2))
+    ax.plot(g[0], g[1], "x", color=GOAL, ms=6, mew=2, zorder=5)
+    _, ee, ach, hit = _episode_arrays(ep)
+    if len(ee):
+        ax.plot(ee[:, 0], ee[:, 1], "-", color=GRIPPER, lw=1.5, zorder=3)
+        ax.plot(ee[0, 0], ee[0, 1], "o", color=GRIPPER, ms=5, zorder=4)
+    if ep.object_track:
+        ax.plot(ach[:, 0], ach[:, 1], "--", color=BLOCK, lw=1.2, zorder=3)
+        ax.plot(ach[0, 0], ach[0, 1], "s", color=BLOCK, mfc="none", ms=5, zorder=4)
+    if hit is not None:
+        ax.plot(ach[hit, 0], ach[hit, 1], "*", color="k", ms=8, zorder=6)
+    if _shows_height(ep.task):
+        ax.text(
+            0.03,
+            0.97,
+            f"goal z = {g[2]:.3f} m",
+            transform=ax.transAxes,
+            ha="left",
+            va="top",
+            fontsize=7,
+            bbox={"facecolor": "white", "alpha": 0.8, "lw": 0},
+            zorder=7,
+        )
+    ax.set_xlim(ws.X_RANGE)
+    ax.set_ylim(ws.Y_RANGE)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]", fontsize=7, labelpad=1)
+    ax.set_ylabel("y [m]", fontsize=7, labelpad=1)
+    ax.tick_params(labelsize=6)
+
+
+def _side_view(ax, ep: BagEpisode) -> None:
+    """Heights over time: gripper, block, the goal's z with its tolerance band, table and bin rim."""
+    t, ee, ach, hit = _episode_arrays(ep)
+    gz, tol = float(ep.data.goal[2]), ep.data.tolerance
+    ax.axhspan(gz - tol, gz + tol, color=GOAL, alpha=0.25, lw=0, zorder=1)
+    ax.axhline(gz, color=GOAL, lw=1.2, zorder=2, label="goal z")
+    ax.axhline(ws.TABLE_TOP_Z, color=TABLE_EDGE, lw=1.5, zorder=1)
+    if ep.bin_pos is not None:
+        ax.axhline(ws.BIN_FLOOR_TOP_Z + ws.BIN_WALL_HEIGHT, color=BIN, lw=1, ls=":", zorder=1)
+    few = len(t) <= 3  # a short episode still shows its ticks
+    if len(t):
+        ax.plot(t, ee[:, 2], "-", color=GRIPPER, lw=1.5, marker="." if few else None, zorder=3)
+        ax.plot(t[0], ee[0, 2], "o", color=GRIPPER, ms=5, zorder=4)
+    if ep.object_track:
+        ax.plot(t, ach[:, 2], "--", color=BLOCK, lw=1.2, marker="." if few else None, zorder=3)
+        ax.plot(t[0], ach[0, 2], "s", color=BLOCK, mfc="none", ms=5, zorder=4)
+    if hit is not None:
+        ax.plot(t[hit], ach[hit, 2], "*", color="k", ms=8, zorder=6)
+    ax.set_ylim(ws.TABLE_TOP_Z - 0.02, ws.MAX_Z + 0.02)
+    if len(t) and t[-1] > 0:
+        ax.set_xlim(-0.03 * t[-1], t[-1] * 1.03)
+    ax.set_xlabel("t [s]", fontsize=7, labelpad=1)
+    ax.set_ylabel("z [m]", fontsize=7, labelpad=1)
+    ax.tick_params(labelsize=6)
+    ax.grid(alpha=0.3)
+
+
+def figure(contents: BagContents):
+    """One panel per episode: the top view (table, maze walls or bin, goal, gripper and block
+    paths), and below it, where the goal's height matters, the side view (z over time); one legend."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle, Rectangle
 
     eps = contents.episodes[:16] or []
     n = max(1, len(eps))
     cols = min(4, n)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.6 * rows), squeeze=False)
-    for ax in axes.flat:
-        ax.set_axis_off()
-    for ax, ep in zip(axes.flat, eps, strict=False):
-        ax.set_axis_on()
-        ax.add_patch(
-            Rectangle(
-                (ws.X_RANGE[0], ws.Y_RANGE[0]),
-                ws.X_RANGE[1] - ws.X_RANGE[0],
-                ws.Y_RANGE[1] - ws.Y_RANGE[0],
-                color="#e8dcc8",
-                zorder=0,
-            )
-        )
-        if ep.layout is not None:
-            sx, sy = ep.layout.cell_size
-            for r, c in zip(*np.nonzero(ep.layout.grid), strict=True):
-                ax.add_patch(
-                    Rectangle(
-                        (ws.MAZE_X_RANGE[0] + c * sx, ws.MAZE_Y_RANGE[0] + r * sy),
-                        sx,
-                        sy,
-                        color="#555555",
-                        zorder=1,
-                    )
-                )
-        if ep.bin_pos is not None:
-            h = ws.BIN_INNER_HALF + ws.BIN_WALL
-            ax.add_patch(
-                Rectangle(
-                    (ep.bin_pos[0] - h, ep.bin_pos[1] - h),
-                    2 * h,
-                    2 * h,
-                    fill=False,
-                    edgecolor="#2659bf",
-                    lw=2,
-                    zorder=2,
-                )
-            )
-        g = ep.data.goal
-        ax.add_patch(Circle((g[0], g[1]), ep.data.tolerance, color="#2ca02c", alpha=0.35, zorder=2))
-        ee = np.asarray(ep.data.ee).reshape(-1, 3)
-        if len(ee):
-            ax.plot(ee[:, 0], ee[:, 1], "-", color="#d62728", lw=1.5, zorder=3, label="gripper")
-            ax.plot(ee[0, 0], ee[0, 1], "o", color="#d62728", ms=4, zorder=4)
-        if ep.object_track:
-            ob = np.asarray(ep.object_track)
-            ax.plot(ob[:, 0], ob[:, 1], "--", color="#1f77b4", lw=1.2, zorder=3, label="block")
+    side = any(_shows_height(e.task) for e in eps)
+    ratios = [3.0, 1.3] * rows if side else [3.0] * rows
+    fig = plt.figure(figsize=(3.3 * cols, sum(ratios) * 1.05 + 1.4), dpi=PNG_DPI, layout="constrained")
+    grid = fig.add_gridspec(len(ratios), cols, height_ratios=ratios)
+    per = 2 if side else 1
+    for i, ep in enumerate(eps):
+        r, c = divmod(i, cols)
+        ax = fig.add_subplot(grid[r * per, c])
+        _top_view(ax, ep)
         m = ep.metrics
-        verdict = f"success {m['time_to_success_s']:.2f} s" if m["success"] else "failed"
+        verdict = f"success at {m['time_to_success_s']:.2f} s" if m["success"] else "failed"
         ax.set_title(f"{ep.task} #{ep.index}: {verdict}", fontsize=9)
-        ax.set_xlim(ws.X_RANGE)
-        ax.set_ylim(ws.Y_RANGE)
-        ax.set_aspect("equal")
-        ax.tick_params(labelsize=7)
+        if side and _shows_height(ep.task):
+            _side_view(fig.add_subplot(grid[r * per + 1, c]), ep)
     if not eps:
-        axes.flat[0].text(0.5, 0.5, "no complete episode in this bag", ha="center", va="center")
+        ax = fig.add_subplot(grid[0, 0])
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "no complete episode in this bag", ha="center", va="center")
+    s = contents.summary
+    views = "top view (x, y) and side view (z over time)" if side else "top view (x, y)"
+    shown = f" (the first {len(eps)} shown)" if len(contents.episodes) > len(eps) else ""
     fig.suptitle(
-        f"success rate {contents.summary['success_rate']:.2f} over {contents.summary['episodes']} "
-        "episodes (top view, x right, y up)",
-        fontsize=10,
+        f"success rate {s['success_rate']:.2f} over {s['episodes']} episodes{shown}: {views}", fontsize=10
     )
-    fig.tight_layout()
+    if eps:
+        handles = _legend_handles(eps)
+        ncol = max(2, min(len(handles), int(fig.get_figwidth() / 1.75)))
+        fig.legend(handles=handles, loc="outside lower center", ncol=ncol, fontsize=7, frameon=False)
+    return fig
+
+
+def plot(contents: BagContents, out: str | Path) -> Path:
+    """The report's PNG (``figure``) written to ``out``."""
+    import matplotlib.pyplot as plt
+
+    fig = figure(contents)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=PNG_DPI)
     plt.close(fig)
     return out
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = "units of the summary's keys:\n" + "\n".join(f"  {k}: {u}" for k, u in UNITS.items())
     parser.add_argument("bag", help="rosbag2 directory (MCAP) written by the evaluate node")
-    parser.add_argument("--png", default=None, help="top-view plot (default: BAG/report.png)")
+    parser.add_argument("--png", default=None, help="top and side views (default: BAG/report.png)")
     parser.add_argument("--episodes", action="store_true", help="also print one JSON line per episode")
 
 
@@ -225,6 +354,6 @@ def run(args: argparse.Namespace) -> int:
     png = plot(contents, args.png or Path(args.bag) / "report.png")
     if args.episodes:
         for ep in contents.episodes:
-            print(json.dumps({"episode": ep.index, **ep.metrics}))
+            print(json.dumps({"episode": ep.index, **round_episode(ep.metrics)}))
     print(json.dumps({**contents.summary, "png": str(png)}))
     return 0
