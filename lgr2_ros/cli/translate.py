@@ -5,8 +5,10 @@
     lgr2 translate --task bin --code answer.py          # a model answer obtained elsewhere
     echo 'set_Goal_Cell(0, 10)' | lgr2 translate --task maze --code -
 
-Exit 0 with the JSON on stdout; a rejected instruction or program prints one line on
-stderr and exits 2. API keys are read from the environment only (never the command line).
+Exit 0 with the JSON on stdout, and each of its ``warnings`` (a part of the instruction that
+was read but not used, e.g. the z of the bin) as a line "lgr2 translate: warning: ..." on
+stderr; a rejected instruction or program prints one line on stderr and exits 2. API keys are
+read from the environment only (never the command line).
 """
 
 from __future__ import annotations
@@ -67,7 +69,7 @@ def _backend_options(args: argparse.Namespace) -> dict[str, object]:
     return {k: v for k, v in keys.items() if v is not None}
 
 
-def _translate(args: argparse.Namespace) -> str:
+def _translate(args: argparse.Namespace) -> tuple[str, list[str]]:
     from lgr2_ros.language.backends import make_backend
     from lgr2_ros.language.translator import translate, translate_program
 
@@ -90,14 +92,16 @@ def _translate(args: argparse.Namespace) -> str:
             cache=args.cache_dir,
             use_cache=not args.no_cache,
         )
-    return params.to_json(indent=None if args.compact else 2)
+    return params.to_json(indent=None if args.compact else 2), list(params.warnings)
 
 
 def run(args: argparse.Namespace) -> int:
     try:
-        out = _translate(args)
+        out, warnings = _translate(args)
     except TranslationError as e:
         print(f"lgr2 translate: {e}", file=sys.stderr)
         return 2
+    for w in warnings:
+        print(f"lgr2 translate: warning: {w}", file=sys.stderr)
     print(out)
     return 0

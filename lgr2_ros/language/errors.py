@@ -25,7 +25,8 @@ class ValidationError(TranslationError):
 
 
 class InstructionError(TranslationError):
-    """The rules backend found nothing it can turn into a target in the instruction."""
+    """The instruction cannot be read: no target, words that cannot be read, roles of points
+    that cannot be told apart (the rules backend), or a description that refuses it."""
 
 
 class BackendError(TranslationError):

@@ -2,7 +2,9 @@
 
 The record says what the reward is (task, final goal g*, waypoints, tolerance, dense-term
 weights) and where it came from (instruction, description, program, backend, model, prompt
-version and hash), so an evaluation can be traced to the exact prompt and answer. Every
+version and hash), so an evaluation can be traced to the exact prompt and answer, and lists
+``warnings``: parts of the instruction the translation did not use, with the reason (a z given
+for the bin, ...), so nothing is dropped without a word. Every
 instance that leaves ``translate`` or ``from_json`` has been validated against the task's
 workspace: the paper names hallucinated parameters as its main failure, and we catch them.
 """
@@ -39,6 +41,7 @@ if TYPE_CHECKING:
 SCHEMA_VERSION = 1
 MAX_WEIGHT = 10.0
 MAX_WAYPOINTS = 32
+MAX_WARNINGS = 32
 MAX_SUBGOAL_REACH = 1.0  # m; the maze grid's diagonal is 0.74 m
 GOAL_SOURCES = ("instruction", "env")
 _PROVENANCE = ("instruction", "description", "program", "backend", "model", "prompt_version", "prompt_hash")
@@ -56,6 +59,9 @@ class RewardParams:
     replaces ``goal`` (which shows the table-centre bin for reference).
     ``route_weight`` and ``subgoal_reach`` (maze only) are the terms of r_phi that read the
     maze's walls from the observation (``reward.py``).
+    ``warnings`` are one-line notes about parts of the instruction that were read but not used
+    (they do not change the reward). The field was added within schema version 1 with a default
+    (empty), so records written before it load unchanged.
     """
 
     task: str
@@ -77,6 +83,7 @@ class RewardParams:
     model: str = ""
     prompt_version: str = ""
     prompt_hash: str = ""
+    warnings: list[str] = field(default_factory=list)
     version: int = SCHEMA_VERSION
 
     def to_dict(self) -> dict[str, Any]:
@@ -142,6 +149,13 @@ class RewardParams:
         for name in _PROVENANCE:
             if not isinstance(getattr(self, name), str):
                 raise ValidationError(f"{name} must be a string, got {getattr(self, name)!r}")
+        notes = self.warnings
+        if (
+            not isinstance(notes, list)
+            or len(notes) > MAX_WARNINGS
+            or not all(isinstance(n, str) and "\n" not in n for n in notes)
+        ):
+            raise ValidationError(f"warnings must be a list of at most {MAX_WARNINGS} one-line strings")
         for name, owner in (
             ("goal_cell", "maze"),
             ("room", "maze"),
