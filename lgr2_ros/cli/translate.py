@@ -4,6 +4,8 @@
     lgr2 translate --task kitchen --backend openai --model qwen2.5:0.5b "open the microwave"
     lgr2 translate --task bin --code answer.py          # a model answer obtained elsewhere
     echo 'set_Goal_Cell(0, 10)' | lgr2 translate --task maze --code -
+    lgr2 translate --task maze --dump-layout 2000000 > layout.json   # the maze of that episode seed
+    lgr2 translate --task maze --layout layout.json "go to the top right room through the gates"
 
 Exit 0 with the JSON on stdout, and each of its ``warnings`` (a part of the instruction that
 was read but not used, e.g. the z of the bin) as a line "lgr2 translate: warning: ..." on
@@ -32,7 +34,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, choices=TASKS)
     parser.add_argument("--backend", default="rules", choices=BACKENDS, help="default: rules (offline)")
     parser.add_argument("--code", metavar="FILE", help="parse a reward-coder program from FILE ('-' = stdin)")
-    parser.add_argument("--layout", metavar="FILE", help="maze: a MazeLayout JSON to check the goal against")
+    parser.add_argument(
+        "--layout",
+        metavar="FILE",
+        help="maze: a layout JSON to check the goal against ({width, height, wall_col, wall_row, gates}; "
+        "--dump-layout writes one)",
+    )
+    parser.add_argument(
+        "--dump-layout",
+        metavar="SEED",
+        type=int,
+        help="maze: print the layout JSON of the maze that reset(seed=SEED) builds, and exit",
+    )
     parser.add_argument("--model", help="openai: model name (else LGR2_OPENAI_MODEL)")
     parser.add_argument("--base-url", help="openai: endpoint base URL (else LGR2_OPENAI_BASE_URL)")
     parser.add_argument("--temperature", type=float, help="openai: sampling temperature (default 0)")
@@ -50,8 +63,22 @@ def _layout(path: str | None) -> MazeLayout | None:
 
     try:
         return MazeLayout.from_dict(json.loads(Path(path).read_text()))
-    except (OSError, ValueError, KeyError, TypeError) as e:
+    except (OSError, ValueError) as e:
         raise TranslationError(f"cannot read maze layout {path}: {e}") from None
+
+
+def _dump_layout(task: str, seed: int) -> str:
+    """The layout of the maze an episode with this seed runs in (the environment draws it)."""
+    if task != "maze":
+        raise TranslationError(f"--dump-layout is for the maze; task {task!r} has no layout")
+    import lgr2_ros.envs as lgr2_envs
+
+    env = lgr2_envs.make("maze")
+    try:
+        env.reset(seed=seed)
+        return json.dumps(env.unwrapped.layout.to_dict())
+    finally:
+        env.close()
 
 
 def _backend_options(args: argparse.Namespace) -> dict[str, object]:
@@ -97,6 +124,9 @@ def _translate(args: argparse.Namespace) -> tuple[str, list[str]]:
 
 def run(args: argparse.Namespace) -> int:
     try:
+        if args.dump_layout is not None:
+            print(_dump_layout(args.task, args.dump_layout))
+            return 0
         out, warnings = _translate(args)
     except TranslationError as e:
         print(f"lgr2 translate: {e}", file=sys.stderr)

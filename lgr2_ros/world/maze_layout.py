@@ -77,6 +77,12 @@ def grid_path(grid: np.ndarray, start: Cell, goal: Cell) -> list[Cell]:
     return path[::-1]
 
 
+LAYOUT_FORMAT = (
+    '{"width": 11, "height": 11, "wall_col": 5, "wall_row": 5, '
+    '"gates": [[2, 5], [8, 5], [5, 2], [5, 8]]} (gates as [row, col], one in each wall segment)'
+)
+
+
 @dataclass(frozen=True)
 class MazeLayout:
     """One maze: a vertical wall at column ``wall_col``, a horizontal one at ``wall_row``,
@@ -187,10 +193,15 @@ class MazeLayout:
 
     @classmethod
     def from_dict(cls, d: dict) -> MazeLayout:
-        return cls(
-            int(d["width"]),
-            int(d["height"]),
-            int(d["wall_col"]),
-            int(d["wall_row"]),
-            tuple((int(r), int(c)) for r, c in d["gates"]),
-        )
+        """The inverse of ``to_dict``; a missing or malformed field is a ValueError that shows the format."""
+        fields = ("width", "height", "wall_col", "wall_row", "gates")
+        if not isinstance(d, dict):
+            raise ValueError(f"a maze layout is a JSON object ({LAYOUT_FORMAT}), got {type(d).__name__}")
+        missing = [f for f in fields if f not in d]
+        if missing:
+            raise ValueError(f"maze layout lacks {', '.join(missing)}; the format is {LAYOUT_FORMAT}")
+        try:
+            gates = tuple((int(r), int(c)) for r, c in d["gates"])
+            return cls(int(d["width"]), int(d["height"]), int(d["wall_col"]), int(d["wall_row"]), gates)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"maze layout: {e}; the format is {LAYOUT_FORMAT}") from None
