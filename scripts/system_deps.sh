@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
-# System libraries MuJoCo needs to render offscreen on a CPU (EGL through Mesa).
+# System packages: the libraries MuJoCo needs to render offscreen on a CPU (EGL through Mesa),
+# and headless Chromium with its chromedriver, which the results-page tests open the page in.
 # Installs them with apt-get when missing and we are root; otherwise says what to install.
 set -euo pipefail
 missing=()
 ldconfig -p | grep -q 'libEGL.so.1 ' || missing+=(libegl1)
 ldconfig -p | grep -q 'libGLESv2.so.2 ' || missing+=(libgles2)
 [ -e /usr/share/glvnd/egl_vendor.d/50_mesa.json ] || missing+=(libegl-mesa0 libgl1-mesa-dri)
+[ -x /usr/bin/chromium ] || missing+=(chromium)
+[ -x /usr/bin/chromedriver ] || missing+=(chromium-driver)
 [ ${#missing[@]} -eq 0 ] && exit 0
 if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null; then
   apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
 else
-  echo "MuJoCo offscreen rendering needs: ${missing[*]} (apt-get install them as root)" >&2
+  echo "missing system packages: ${missing[*]} (apt-get install them as root)" >&2
   exit 1
 fi

@@ -32,6 +32,7 @@ RANK: dict[str, int] = {
     "language": 1,
     "rl": 2,
     "rl.core": 2,
+    "analysis": 2,  # statistics and the results page: numpy, matplotlib, rliable
     "rl.algos": 3,
     "rl.training": 4,
     **dict.fromkeys(CORES, 5),

@@ -138,3 +138,31 @@ def test_evaluation_on_a_given_goal() -> None:
     policy = Recording()
     assert evaluate(env, policy, 3, seed=0, options={"goal": goal})["success_rate"] == 1.0
     np.testing.assert_allclose(np.array(policy.goals), np.tile(goal, (len(policy.goals), 1)))
+
+
+def test_steps_run_whole_episodes_up_to_the_one_that_reaches_them(tmp_path: Path, capsys) -> None:
+    argv = ["train", "--task", "pick_place", "--algo", "sac", "--steps", "100", "--out", str(tmp_path), *TINY]
+    assert main(argv) == 0  # 49-step episodes, two a cycle: 3 episodes, not 2 cycles (196)
+    trained = last_json(capsys)
+    assert (trained["steps"], trained["total_steps"]) == (147, 100)
+    meta = json.loads((tmp_path / "policy" / "metadata.json").read_text())
+    assert meta["training_steps"] == 147
+
+
+def test_evaluate_names_the_policy_that_ran(capsys) -> None:
+    import hashlib
+
+    from lgr2_ros.graph.defaults import GraphChoices, graph_params
+    from lgr2_ros.rl.core.records import policy_identity
+
+    folder = Path(__file__).resolve().parent.parent / "policies" / "reach" / "sac"
+    sha = hashlib.sha256((folder / "metadata.json").read_bytes()).hexdigest()
+    assert main(["evaluate", "--policy", str(folder), "--episodes", "1"]) == 0
+    out = last_json(capsys)
+    assert (out["policy"], out["algorithm"], out["policy_sha256"]) == (str(folder), "sac", sha)
+    assert policy_identity(folder) == {"policy": str(folder), "algorithm": "sac", "policy_sha256": sha}
+    assert policy_identity("expert") == {"policy": "expert", "algorithm": "expert", "policy_sha256": None}
+    # the evaluate node of a bringup is told the policy planner and controller run
+    nodes = graph_params(GraphChoices(task="pick_place", policy="policies/pick_place/lgr2", evaluate=1))
+    assert nodes["evaluate"]["policy"] == nodes["planner"]["policy"] == "policies/pick_place/lgr2"
+    assert "policy" not in graph_params(GraphChoices(evaluate=1))["evaluate"]  # the node's default

@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 from ros_helpers import ROOT, Probe, Processes, node_cmd, statuses, wait_for
 
 from lgr2_msgs_py import convert, data, names
@@ -73,6 +74,12 @@ def test_lockstep_episode_reaches_the_goal_and_the_bag_replays_the_summary(tmp_p
     assert contents.qos[names.GOAL] == ["transient_local"]
     assert contents.qos[names.EE_POSE] == ["volatile"]
     assert contents.counts[names.GRIPPER_CMD] > 0 and contents.counts[names.CLOCK] > 0
+    # which policy ran: in the summary line, the bag's summary.json and the bag's metadata
+    ran = {"policy": "expert", "algorithm": "expert", "policy_sha256": None}
+    assert {k: summary[k] for k in ran} == ran
+    assert {k: json.loads((bag / "summary.json").read_text())[k] for k in ran} == ran
+    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert json.loads(custom["lgr2_policy"]) == {"task": "pick_place", **ran}
 
 
 def test_lockstep_is_deterministic(tmp_path) -> None:
@@ -313,6 +320,47 @@ def test_rejected_instruction_reports_and_nothing_moves(probe, procs) -> None:
     assert len(poses) > 10
     assert np.max(np.ptp(np.array(poses), axis=0)) < 1e-4
     assert not probe.messages(names.SUBGOAL)
+
+
+def test_reward_params_of_another_task_are_refused_on_status_and_the_nodes_live_on(
+    tmp_path, probe, procs
+) -> None:
+    import hashlib
+
+    from std_msgs.msg import String
+
+    from lgr2_ros.language import translate
+
+    probe.listen(names.STATUS, convert.DiagnosticArray)
+    policy = ROOT / "policies" / "pick_place" / "lgr2"
+    summary = tmp_path / "summary.json"
+    planner = procs.node("planner", task="pick_place")
+    ev = procs.start(
+        "evaluate",
+        node_cmd("evaluate", task="pick_place", policy=str(policy), episodes=1, summary=str(summary)),
+        stdout=subprocess.PIPE,
+    )
+    pub = probe.publisher(names.REWARD_PARAMS, String)
+    wait_for(lambda: pub.get_subscription_count() >= 2, 30, "planner and evaluate")
+    maze = translate("maze", "go to the bottom right room")
+    pub.publish(String(data=maze.to_json()))
+    mismatch = "reward params were made for task 'maze', not 'pick_place'"
+    for node in ("planner", "evaluate"):
+        (refused,) = wait_for(lambda n=node: statuses(probe, n, "bad_input"), 20, f"{node} refusing")
+        assert mismatch in refused.message and refused.level == 1
+        assert refused.values["instruction"] == "go to the bottom right room"
+    time.sleep(0.5)
+    assert planner.poll() is None and ev.poll() is None
+    good = translate("pick_place", "hold the block at x 1.3, y 0.75, z 0.6")
+    pub.publish(String(data=good.to_json()))
+    wait_for(lambda: statuses(probe, "planner", "goal"), 20, "the planner taking a pick_place goal")
+    ev.send_signal(signal.SIGINT)
+    out, _ = ev.communicate(timeout=20)
+    line = json.loads(out.decode().strip().splitlines()[-1])
+    sha = hashlib.sha256((policy / "metadata.json").read_bytes()).hexdigest()
+    ran = {"policy": str(policy), "algorithm": "lgr2", "policy_sha256": sha}
+    assert {k: line[k] for k in ran} == ran
+    assert {k: json.loads(summary.read_text())[k] for k in ran} == ran
 
 
 def test_sigint_to_the_evaluator_leaves_a_readable_bag(tmp_path, procs) -> None:

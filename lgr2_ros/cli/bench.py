@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 import importlib
 
+from lgr2_ros.cli import Parser
+
 # name -> module defining add_arguments(parser) and run(args) -> int
 BENCHES: dict[str, str] = {
     "env": "lgr2_ros.envs.bench",
@@ -22,8 +24,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("args", nargs=argparse.REMAINDER, help="the benchmark's own options (NAME --help)")
 
 
+def bench_parser(name: str, module=None) -> argparse.ArgumentParser:
+    """The parser of ``lgr2 bench NAME`` (imports the benchmark's module unless given)."""
+    module = module or importlib.import_module(BENCHES[name])
+    parser = Parser(prog=f"lgr2 bench {name}", description=module.__doc__)
+    module.add_arguments(parser)
+    return parser
+
+
 def run(args: argparse.Namespace) -> int:
     module = importlib.import_module(BENCHES[args.name])
-    parser = argparse.ArgumentParser(prog=f"lgr2 bench {args.name}", description=module.__doc__)
-    module.add_arguments(parser)
-    return int(module.run(parser.parse_args(args.args)) or 0)
+    return int(module.run(bench_parser(args.name, module).parse_args(args.args)) or 0)

@@ -21,6 +21,7 @@ import time
 from dataclasses import fields
 from pathlib import Path
 
+from lgr2_ros.cli import at_least
 from lgr2_ros.graph.defaults import MODES, PERCEPTION_CAMERA_RATE_HZ, POSES, TASKS, GraphChoices, graph_params
 from lgr2_ros.graph.supervisor import Graph
 
@@ -33,41 +34,91 @@ def choices(args: argparse.Namespace) -> GraphChoices:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = GraphChoices()
-    parser.add_argument("--task", required=True, choices=TASKS)
-    parser.add_argument("--mode", default=d.mode, choices=MODES)
-    parser.add_argument("--policy", default=d.policy, help="'expert' or an exported policy folder")
+    parser.add_argument("--task", required=True, choices=TASKS, help="the task the graph runs")
+    parser.add_argument(
+        "--mode",
+        default=d.mode,
+        choices=MODES,
+        help="realtime: the simulator runs at the control rate; lockstep: it waits for each command",
+    )
+    parser.add_argument(
+        "--policy",
+        default=d.policy,
+        help="'expert': the scripted expert (the default), or an exported policy folder for --task, "
+        "e.g. policies/pick_place/lgr2",
+    )
     parser.add_argument("--backend", default=d.backend, help="language backend (rules, openai, llama_cpp)")
-    parser.add_argument("--seed", type=int, default=d.seed)
-    parser.add_argument("--poses", default=d.poses, choices=POSES)
+    parser.add_argument(
+        "--seed",
+        type=at_least(0),
+        default=d.seed,
+        help="the simulator's seed (episode i of --evaluate: seed + i)",
+    )
+    parser.add_argument(
+        "--poses",
+        default=d.poses,
+        choices=POSES,
+        help="where planner and controller get the object poses: the simulator, or the perception node",
+    )
     parser.add_argument("--perception", action="store_true", help="start the perception node (needs cameras)")
     parser.add_argument(
         "--camera-rate",
         dest="camera_rate_hz",
-        type=float,
+        type=at_least(0, float),
         default=d.camera_rate_hz,
         help=f"camera Hz (0: no images; {PERCEPTION_CAMERA_RATE_HZ:g} with --perception)",
     )
-    parser.add_argument("--width", type=int, default=d.width)
-    parser.add_argument("--height", type=int, default=d.height)
-    parser.add_argument("--watchdog-timeout", type=float, default=d.watchdog_timeout, help="realtime only")
+    parser.add_argument("--width", type=at_least(1), default=d.width, help="camera image width in pixels")
+    parser.add_argument("--height", type=at_least(1), default=d.height, help="camera image height in pixels")
+    parser.add_argument(
+        "--watchdog-timeout",
+        type=at_least(0, float),
+        default=d.watchdog_timeout,
+        help="realtime only: seconds without a fresh state or subgoal before the controller sends zero "
+        "motion (0: no watchdog)",
+    )
     parser.add_argument(
         "--rt-priority",
-        type=int,
+        type=at_least(0),
         default=d.rt_priority,
-        help="SCHED_FIFO priority of sim_bridge and controller (0: normal scheduling; needs CAP_SYS_NICE)",
+        help="SCHED_FIFO priority (1-99) of sim_bridge and controller (0: normal scheduling; needs "
+        "CAP_SYS_NICE)",
     )
     parser.add_argument(
-        "--evaluate", type=int, default=d.evaluate, metavar="N", help="run N episodes, then shut down"
+        "--evaluate",
+        type=at_least(0),
+        default=d.evaluate,
+        metavar="N",
+        help="run N episodes, then shut down (0: run until Ctrl-C)",
     )
-    parser.add_argument("--bag", default=d.bag, help="with --evaluate: the bag directory to record")
+    parser.add_argument(
+        "--bag", default=d.bag, help="with --evaluate: the bag directory to record (default: no bag)"
+    )
     parser.add_argument("--log-dir", default=None, help="one log file per node (default: stderr)")
-    parser.add_argument("--grace", type=float, default=5.0, help="seconds between SIGINT and SIGKILL")
+    parser.add_argument(
+        "--grace", type=at_least(0, float), default=5.0, help="seconds between SIGINT and SIGKILL"
+    )
+
+
+def check(args: argparse.Namespace) -> None:
+    """Refuse, before starting anything, choices the nodes would die of."""
+    if args.rt_priority > 99:
+        raise SystemExit(f"lgr2 bringup: --rt-priority must be 0-99, got {args.rt_priority}")
+    if args.bag and not args.evaluate:
+        raise SystemExit("lgr2 bringup: --bag records the evaluate node's episodes; give --evaluate N too")
+    if args.bag and Path(args.bag).exists():
+        raise SystemExit(f"lgr2 bringup: {args.bag} exists; the bag writer never overwrites")
+    if args.policy != "expert":
+        from lgr2_ros.rl.core.policy_io import PolicyLoadError, check_task, read_metadata
+
+        try:
+            check_task(read_metadata(args.policy), task=args.task)
+        except PolicyLoadError as e:
+            raise SystemExit(f"lgr2 bringup: {e}") from None
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.bag and Path(args.bag).exists():
-        print(f"lgr2 bringup: {args.bag} exists; the bag writer never overwrites", file=sys.stderr)
-        return 2
+    check(args)
     graph = Graph(Path(args.log_dir) if args.log_dir else None)
     stopping = {"flag": False}
 

@@ -8,7 +8,6 @@ RealSense-like camera, side by side, labelled with the step and the outcome.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import cv2
@@ -16,10 +15,14 @@ import numpy as np
 from tqdm import tqdm
 
 import lgr2_ros.envs as lgr2_envs
+from lgr2_ros.cli import at_least
 from lgr2_ros.envs.experts import make_expert
+from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.world.tasks import TASKS
 
 DEMO_TASKS = ("maze", "pick_place", "bin", "kitchen")
+# Smallest camera image side: the frame labels need room.
+MIN_SIZE = 32
 
 
 def run_task(
@@ -63,22 +66,32 @@ def _label(rgb: np.ndarray, text: str) -> np.ndarray:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for the PNGs")
-    parser.add_argument("--tasks", nargs="+", default=list(DEMO_TASKS), choices=list(TASKS))
-    parser.add_argument("--episodes", type=int, default=10, help="seeded episodes per task")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--frames", type=int, default=4, help="frames of the first episode in each PNG")
-    parser.add_argument("--size", type=int, nargs=2, default=(320, 240), metavar=("W", "H"))
+    parser.add_argument(
+        "--tasks", nargs="+", default=list(DEMO_TASKS), choices=list(TASKS), help="tasks to run, in order"
+    )
+    parser.add_argument("--episodes", type=at_least(1), default=10, help="seeded episodes per task")
+    parser.add_argument("--seed", type=at_least(0), default=0, help="episode i is reset with seed + i")
+    parser.add_argument(
+        "--frames", type=at_least(1), default=4, help="frames of the first episode in each PNG"
+    )
+    parser.add_argument(
+        "--size",
+        type=at_least(MIN_SIZE),
+        nargs=2,
+        default=(320, 240),
+        metavar=("W", "H"),
+        help="camera image width and height in pixels",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.out.exists() and not args.out.is_dir():
+        raise SystemExit(f"lgr2 demo: --out {args.out} is a file; it must be a folder")
     args.out.mkdir(parents=True, exist_ok=True)
     for task in args.tasks:
         rate, strip = run_task(task, args.episodes, args.seed, args.frames, tuple(args.size))
         path = args.out / f"{task}.png"
-        cv2.imwrite(str(path), cv2.cvtColor(strip, cv2.COLOR_RGB2BGR))
-        print(
-            json.dumps(
-                {"task": task, "expert_success_rate": rate, "episodes": args.episodes, "png": str(path)}
-            )
-        )
+        if not cv2.imwrite(str(path), cv2.cvtColor(strip, cv2.COLOR_RGB2BGR)):
+            raise SystemExit(f"lgr2 demo: could not write {path}")
+        print(dumps({"task": task, "expert_success_rate": rate, "episodes": args.episodes, "png": str(path)}))
     return 0

@@ -1,28 +1,35 @@
-"""``lgr2 evaluate``: run an exported policy on seeded episodes; prints one JSON line."""
+"""``lgr2 evaluate``: run an exported policy on seeded episodes; prints one JSON line.
+
+The line names the policy that ran: its folder, task, algorithm and ``policy_sha256``, the
+SHA-256 of its ``metadata.json`` (which lists the checksum of every weights file).
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
+from lgr2_ros.cli import at_least
 from lgr2_ros.rl.core.seeds import HELD_OUT_SEED
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--policy", required=True, help="exported policy folder, e.g. policies/reach/sac")
-    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument(
+        "--policy", required=True, help="exported policy folder, e.g. policies/reach/sac or runs/<...>/policy"
+    )
+    parser.add_argument("--episodes", type=at_least(1), default=100, help="seeded episodes to run")
     parser.add_argument(
         "--seed",
-        type=int,
+        type=at_least(0),
         default=HELD_OUT_SEED,
-        help="episode i is reset with seed + i (default: held out from training and its evaluations)",
+        help=f"episode i is reset with seed + i (default: {HELD_OUT_SEED}, held out from training "
+        "and its evaluations)",
     )
     parser.add_argument(
         "--reward-params",
         default=None,
-        help="RewardParams JSON: evaluate on its goal g* (reset option 'goal') instead of random goals",
+        help="RewardParams JSON made for the policy's task: evaluate on its goal g* (reset option "
+        "'goal') instead of random goals",
     )
     parser.add_argument(
         "--controller-limits",
@@ -41,6 +48,8 @@ def run(args: argparse.Namespace) -> int:
     from lgr2_ros.rl.algos.registry import load_policy
     from lgr2_ros.rl.core.evaluation import evaluate
     from lgr2_ros.rl.core.policy_io import PolicyLoadError, read_metadata
+    from lgr2_ros.rl.core.records import dumps, policy_identity
+    from lgr2_ros.rl.core.reward_task import load_reward_params
 
     if args.through_ros and args.reward_params:
         print(
@@ -52,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         meta = read_metadata(args.policy)
         task = meta["task"]
+        g_star = load_reward_params(args.reward_params, task).g_star() if args.reward_params else None
         if args.through_ros:
             from lgr2_ros.nodes.gym_env import graph_env
 
@@ -63,23 +73,16 @@ def run(args: argparse.Namespace) -> int:
             from lgr2_ros.control.limits import LimitedPolicy
 
             policy = LimitedPolicy(policy)
-    except PolicyLoadError as exc:
+    except (PolicyLoadError, ValueError) as exc:  # RewardParamsError and an unknown task included
         print(f"lgr2 evaluate: {exc}", file=sys.stderr)
         return 2
-    options = None
-    if args.reward_params:
-        from lgr2_ros.language import RewardParams
-
-        g_star = RewardParams.from_json(Path(args.reward_params).read_text()).g_star()
-        options = {"goal": g_star}
+    options = None if g_star is None else {"goal": g_star}
     try:
         result = evaluate(env, policy, args.episodes, args.seed, options)
     finally:
         env.close()
     limits = {"controller_limits": True} if args.controller_limits else {}
-    print(
-        json.dumps(
-            {"policy": str(args.policy), "task": task, "algorithm": meta["algorithm"], **limits, **result}
-        )
-    )
+    sha = policy_identity(args.policy)["policy_sha256"]  # which policy ran, to the byte
+    ran = {"policy": str(args.policy), "task": task, "algorithm": meta["algorithm"], "policy_sha256": sha}
+    print(dumps({**ran, **limits, **result}))
     return 0

@@ -3,26 +3,34 @@
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
+import sys
 from pathlib import Path
 
+from lgr2_ros.cli import at_least
 from lgr2_ros.rl.algos.registry import ALGORITHMS
-from lgr2_ros.rl.core.config import PRESETS, load_config, make_config, parse_overrides
+from lgr2_ros.rl.core.config import PRESETS, Config, load_config, make_config, parse_overrides
+from lgr2_ros.rl.core.records import dumps
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--task", required=True, help="maze, pick_place, bin, kitchen, reach or a gymnasium id"
+        "--task", required=True, help="maze, pick_place, bin, kitchen, reach, easy_maze or a gymnasium id"
     )
     parser.add_argument("--algo", required=True, help=f"one of {', '.join(sorted(ALGORITHMS))}")
-    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
-        "--steps", type=int, default=None, help="total environment steps (overrides the preset)"
+        "--seed", type=at_least(0), default=0, help="the run's seed (networks, exploration, episodes)"
     )
-    parser.add_argument("--preset", choices=sorted(PRESETS), default="cpu")
     parser.add_argument(
-        "--config", default=None, help="YAML file of config overrides (applied on the preset)"
+        "--steps",
+        type=at_least(1),
+        default=None,
+        help="total environment steps, rounded up to whole episodes "
+        f"(default: the preset's total_steps, {Config().total_steps})",
+    )
+    parser.add_argument("--preset", choices=sorted(PRESETS), default="cpu", help="base configuration")
+    parser.add_argument(
+        "--config", default=None, help="YAML file of config overrides, applied on the preset (default: none)"
     )
     parser.add_argument(
         "--set",
@@ -34,11 +42,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--reward-params",
         default=None,
-        help="RewardParams JSON file from the language stage (r_phi for l2r and the hierarchies)",
+        help="RewardParams JSON file from the language stage, made for --task: r_phi for l2r and "
+        "the hierarchies (default: none; r_phi is then the task's sparse reward)",
     )
-    parser.add_argument("--out", default=None, help="run folder (default runs/<task>/<algo>/seed<N>)")
     parser.add_argument(
-        "--export", default=None, help="also copy the trained policy folder here, e.g. policies/<task>/<algo>"
+        "--out", default=None, help="run folder (default: runs/<task>/<algo>/seed<N>); resumes a run there"
+    )
+    parser.add_argument(
+        "--export",
+        default=None,
+        help="also copy the trained policy folder here, e.g. policies/<task>/<algo> (default: no copy)",
     )
     parser.add_argument(
         "--through-ros",
@@ -55,29 +68,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def build_config(args: argparse.Namespace):
-    cfg = load_config(args.config, args.preset) if args.config else make_config(args.preset)
     try:
+        cfg = load_config(args.config, args.preset) if args.config else make_config(args.preset)
         overrides = cfg.to_dict() | parse_overrides(args.set)
-    except ValueError as e:
+        if args.steps is not None:
+            overrides["total_steps"] = args.steps
+        if args.reward_params:
+            overrides["extra"] = {
+                **(overrides.get("extra") or {}),
+                "reward_params": str(Path(args.reward_params).resolve()),
+            }
+        overrides.pop("preset")
+        return make_config(args.preset, overrides)
+    except (ValueError, TypeError) as e:
         raise SystemExit(f"lgr2 train: {e}") from e
-    if args.steps is not None:
-        overrides["total_steps"] = args.steps
+
+
+def _check_paths(args: argparse.Namespace, out: Path) -> None:
+    """Refuse, before any work, what would fail at the start or at the end of a run."""
+    for flag, path in (("--out", out), ("--export", Path(args.export) if args.export else None)):
+        if path is not None and path.exists() and not path.is_dir():
+            raise SystemExit(f"lgr2 train: {flag} {path} is a file; it must be a folder")
     if args.reward_params:
-        overrides["extra"] = {
-            **overrides.get("extra", {}),
-            "reward_params": str(Path(args.reward_params).resolve()),
-        }
-    overrides.pop("preset")
-    return make_config(args.preset, overrides)
+        from lgr2_ros.rl.core.reward_task import RewardParamsError, load_reward_params
+
+        try:
+            load_reward_params(args.reward_params, args.task)
+        except RewardParamsError as e:
+            raise SystemExit(f"lgr2 train: {e}") from e
 
 
 def run(args: argparse.Namespace) -> int:
-    from lgr2_ros.rl.training.trainer import Trainer
-
     if args.algo not in ALGORITHMS:
         raise SystemExit(f"lgr2 train: unknown --algo {args.algo!r}; choose from {sorted(ALGORITHMS)}")
     cfg = build_config(args)
     out = Path(args.out or f"runs/{args.task}/{args.algo}/seed{args.seed}")
+    _check_paths(args, out)
+
+    from lgr2_ros.rl.training.trainer import Trainer
+
     factory = None
     if args.through_ros:
         from lgr2_ros.nodes.gym_env import graph_env
@@ -100,6 +129,13 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit(f"lgr2 train: {e}") from e
     try:
         result = trainer.train()
+    except KeyboardInterrupt:
+        print(
+            f"lgr2 train: interrupted at step {trainer.counters['steps']}; the same command resumes "
+            f"{out} from its last checkpoint",
+            file=sys.stderr,
+        )
+        return 130
     finally:
         trainer.close()
     if args.export:
@@ -109,5 +145,7 @@ def run(args: argparse.Namespace) -> int:
         shutil.copytree(out / "policy", dest)
     final = {k: v for k, v in result.items() if k not in ("seed", "step")}
     summary = {"task": args.task, "algo": args.algo, "seed": args.seed, "out": str(out)}
-    print(json.dumps({**summary, "steps": trainer.counters["steps"], **final}))
+    # steps: what ran (whole episodes, so at least total_steps); total_steps: what was asked
+    steps = {"steps": trainer.counters["steps"], "total_steps": cfg.total_steps}
+    print(dumps({**summary, **steps, **final}))
     return 0

@@ -15,6 +15,7 @@ import platform
 import statistics
 import time
 from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -88,13 +89,36 @@ def run_bench(tasks: list[str], steps: int, rounds: int, seed: int = 0) -> dict:
     }
 
 
+def at_least(low: float, kind: Callable[[str], Any] = int) -> Callable[[str], Any]:
+    """An argparse ``type`` for the benchmarks' options: ``kind(text)``, refused below ``low``."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected {'an integer' if kind is int else 'a number'}, got {text!r}"
+            ) from None
+        if not value >= low:  # NaN too
+            raise argparse.ArgumentTypeError(f"must be at least {low:g}, got {text}")
+        return value
+
+    return parse
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--tasks", nargs="+", default=["maze", "pick_place", "bin", "kitchen"], choices=list(TASKS)
+        "--tasks",
+        nargs="+",
+        default=["maze", "pick_place", "bin", "kitchen"],
+        choices=list(TASKS),
+        help="tasks to time against the reference",
     )
-    parser.add_argument("--steps", type=int, default=2000, help="control steps per task per round")
-    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds; medians are reported")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--steps", type=at_least(1), default=2000, help="control steps per task per round")
+    parser.add_argument(
+        "--rounds", type=at_least(1), default=3, help="alternating rounds; medians are reported"
+    )
+    parser.add_argument("--seed", type=at_least(0), default=0, help="seed of the random actions")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -58,6 +58,7 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
     },
     "evaluate": {
         "task": "pick_place",
+        "policy": "expert",  # what planner and controller run, for the summary and the bag
         "episodes": 3,
         "seed": 0,
         "bag": "",
@@ -149,6 +150,8 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
     if c.evaluate > 0:
         nodes["evaluate"] = {
             "task": c.task,
+            # the policy it records; the expert is the node's default, so it is not passed
+            **({"policy": c.policy} if c.policy != NODE_DEFAULTS["evaluate"]["policy"] else {}),
             "episodes": c.evaluate,
             "seed": c.seed,
             "bag": c.bag,

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import os
 import tempfile
 import threading
@@ -30,19 +29,23 @@ from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, names
 from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.envs.bench import at_least
 from lgr2_ros.graph.defaults import GraphChoices, graph_params
 from lgr2_ros.graph.supervisor import Graph
+from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.world import workspace as ws
 
 INSTRUCTION = "pick up the block and hold it at x 1.35, y 0.80, z 0.55"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seconds", type=float, default=12.0, help="measuring time per mode")
-    parser.add_argument("--task", default="pick_place", choices=["pick_place", "maze", "bin"])
+    parser.add_argument("--seconds", type=at_least(1, float), default=12.0, help="measuring time per mode")
+    parser.add_argument(
+        "--task", default="pick_place", choices=["pick_place", "maze", "bin"], help="the task the graph runs"
+    )
     parser.add_argument(
         "--rt-priority",
-        type=int,
+        type=at_least(0),
         default=20,
         help="SCHED_FIFO priority of sim_bridge and controller in the realtime run (0: off)",
     )
@@ -148,6 +151,8 @@ def _latency(windows: list[dict[str, str]]) -> dict[str, float | int | None]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.rt_priority > 99:
+        raise SystemExit(f"lgr2 bench ros: --rt-priority must be 0-99, got {args.rt_priority}")
     rclpy.init()
     try:
         with tempfile.TemporaryDirectory() as tmp:
@@ -159,6 +164,8 @@ def run(args: argparse.Namespace) -> int:
                 else []
             )
             through, in_process = _adapter_steps_per_s(args.seconds / 2, args.task, Path(tmp))
+    except (RuntimeError, TimeoutError) as e:  # the graph did not come up, no SCHED_FIFO, ...
+        raise SystemExit(f"lgr2 bench ros: {e}") from None
     finally:
         rclpy.try_shutdown()
     rates = [
@@ -180,5 +187,5 @@ def run(args: argparse.Namespace) -> int:
         "loadavg_1min": round(os.getloadavg()[0], 2),
         "cpus": os.cpu_count(),
     }
-    print(json.dumps(out))
+    print(dumps(out))
     return 0

@@ -6,7 +6,12 @@ rejects it), resume, and watch ticks until the goal is reached or ``k x n`` tick
 Episode windows are announced on /lgr2/status (``episode_start`` / ``episode_end``) so
 ``lgr2 bag-report`` recomputes the same summary from the bag. SIGINT or SIGTERM at any
 point closes the bag (readable) and writes the summary of the finished episodes.
-The summary is printed as one JSON line on stdout and written to ``summary`` (JSON).
+The summary is printed as one JSON line on stdout and written to ``summary`` (JSON; with a
+bag, ``BAG/summary.json`` by default). It names the policy that ran (the ``policy``
+parameter: "expert" or a folder, with its algorithm and the SHA-256 of its metadata.json),
+as does the bag's metadata (custom data ``lgr2_policy``). Reward parameters made for another
+task are refused (a ``bad_input`` status) and the episode that asked for them counts as
+rejected.
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ from lgr2_ros.graph.episodes import instruction_for, max_ticks
 from lgr2_ros.graph.state import required_inputs
 from lgr2_ros.nodes._common import Lgr2Node
 from lgr2_ros.nodes._sim_client import SimClient, StopRequestedError
+from lgr2_ros.rl.core.records import dumps, policy_identity
+from lgr2_ros.rl.core.reward_task import check_reward_task
 
 # After pausing the bridge, how long to let messages already sent arrive before scoring.
 SETTLE_S = 0.1
@@ -46,6 +53,7 @@ class Evaluate(Lgr2Node):
         super().__init__("evaluate")
         self.stop = stop
         self.task = self.param("task")
+        self.policy = policy_identity(self.param("policy"))
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
         self._statuses: list[data.Status] = []
@@ -57,6 +65,7 @@ class Evaluate(Lgr2Node):
         self._ee: dict[int, np.ndarray] = {}
         self._object: dict[int, np.ndarray] = {}
         self._ticks: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._refused: dict[str, str] = {}  # instruction -> why its reward params were refused
         bag = self.param("bag")
         self.bag = BagRecorder(bag) if bag else None
         self._subs: dict[str, object] = {}
@@ -85,6 +94,8 @@ class Evaluate(Lgr2Node):
             if spec.name == names.STATUS:
                 self._statuses += convert.status_from_msg(deserialize_message(raw, DiagnosticArray))
                 self._wake.notify_all()
+            elif spec.name == names.REWARD_PARAMS:
+                self._check_params(deserialize_message(raw, String).data)
             elif self._episode is not None and spec.name in (names.EE_POSE, names.OBJECT_POSE):
                 p = convert.pose_from_msg(deserialize_message(raw, PoseStamped), check=False)
                 if p.stamp_ns >= self._window_start:
@@ -102,6 +113,18 @@ class Evaluate(Lgr2Node):
                     and s not in ep.command_stamps_ns
                 ):
                     ep.add_command(s, np.array(m.position, dtype=float))
+
+    def _check_params(self, text: str) -> None:
+        """Refuse reward parameters made for another task (under the lock)."""
+        p: object = None
+        try:
+            p = json.loads(text)
+            check_reward_task(p, self.task)
+        except ValueError as e:
+            instruction = p.get("instruction", "") if isinstance(p, dict) else ""
+            self._refused[str(instruction)] = f"reward params: {e}"
+            self.status("bad_input", f"reward params: {e}", level=1, instruction=instruction)
+            self._wake.notify_all()
 
     def _on_half(self, stamp: int) -> None:
         """A tick is complete when all its poses are in, in whatever order DDS delivered them.
@@ -179,6 +202,8 @@ class Evaluate(Lgr2Node):
         self.instruction_pub.publish(String(data=text))
 
         def answer():
+            if text in self._refused:
+                return data.Status(self.get_name(), "rejected", self._refused.pop(text))
             for s in self._statuses[seen:]:
                 if s.values.get("instruction") == text and (
                     (s.node == "planner" and s.event == "goal")
@@ -245,6 +270,7 @@ class Evaluate(Lgr2Node):
     def summary(self) -> dict:
         return {
             "task": self.task,
+            **self.policy,
             **summarize(self.results),
             "bag": self.param("bag") or None,
             "episode_results": self.results,
@@ -253,7 +279,8 @@ class Evaluate(Lgr2Node):
     def close(self) -> None:
         with self._lock:
             if self.bag is not None:
-                self.bag.set_custom_data("lgr2_summary", json.dumps(summarize(self.results)))
+                self.bag.set_custom_data("lgr2_summary", dumps(summarize(self.results)))
+                self.bag.set_custom_data("lgr2_policy", dumps({"task": self.task, **self.policy}))
                 self.bag.close()
 
 
@@ -288,8 +315,8 @@ def main(args: list[str] | None = None) -> int:
             str(Path(node.param("bag")) / "summary.json") if node.param("bag") else ""
         )
         if path:
-            Path(path).write_text(json.dumps(summary, indent=2) + "\n")
-        print(json.dumps({k: v for k, v in summary.items() if k != "episode_results"}), flush=True)
+            Path(path).write_text(dumps(summary, indent=2) + "\n")
+        print(dumps({k: v for k, v in summary.items() if k != "episode_results"}), flush=True)
         executor.shutdown(timeout_sec=2.0)
         spinner.join(timeout=2.0)
         node.destroy_node()

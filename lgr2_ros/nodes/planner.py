@@ -1,7 +1,8 @@
 """planner: the higher-level policy; a subgoal per tick (a new one every k ticks) toward g*.
 
 g* and its tolerance come from /lgr2/reward_params (latched; /lgr2/goal carries the same
-point for foreign nodes). A new /lgr2/instruction or a new episode (/lgr2/episode) drops
+point for foreign nodes); parameters made for another task are refused with a ``bad_input``
+status. A new /lgr2/instruction or a new episode (/lgr2/episode) drops
 the goal at once: without a goal the planner publishes nothing. Reports ``goal`` and
 ``success`` (first tick within the tolerance) on /lgr2/status.
 """
@@ -21,6 +22,7 @@ from lgr2_ros.graph.policies import make_high_level
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot, snapshot_is_finite
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.nodes._state_inputs import StateInputs
+from lgr2_ros.rl.core.reward_task import check_reward_task
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.maze_layout import MazeLayout
 from lgr2_ros.world.tasks import spec as task_spec
@@ -75,18 +77,17 @@ class Planner(Lgr2Node):
         self.inputs.assembler.reset()
 
     def _on_params(self, msg: String) -> None:
+        p: object = None
         try:
             p = json.loads(msg.data)
-            if p.get("task") != self.task:
-                raise ValueError(
-                    f"reward params are for task {p.get('task')!r}, this planner runs {self.task!r}"
-                )
+            check_reward_task(p, self.task)  # also: p is a JSON object
             goal = np.asarray(p["goal"], dtype=float)
             tol = float(p["tolerance"])
             if goal.shape != (3,) or not np.all(np.isfinite(goal)):
                 raise ValueError(f"goal {p['goal']} is not 3 finite numbers")
         except (ValueError, KeyError, TypeError) as e:
-            self.status("bad_input", f"reward params: {e}", level=1)
+            made_for = p.get("instruction", "") if isinstance(p, dict) else ""
+            self.status("bad_input", f"reward params: {e}", level=1, instruction=made_for)
             return
         self._params = p
         if p.get("goal_source") == "env":

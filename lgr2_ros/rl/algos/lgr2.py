@@ -31,7 +31,7 @@ class LGR2(Hierarchical):
     def _language(self) -> tuple[RewardFn, dict | None]:
         """r_phi and its parameters, built from the options on first use (the hierarchy's replay
         asks for them while it is being built)."""
-        return language_reward(self.env, self.opts.reward_params)
+        return language_reward(self.env, self.opts.reward_params, self.task)
 
     @property
     def r_phi(self) -> RewardFn:

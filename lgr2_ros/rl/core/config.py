@@ -16,8 +16,13 @@ busy (another process, the simulator) one update was measured at ~950 ms instead
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import math
+import types
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -122,6 +127,76 @@ PRESETS: dict[str, dict] = {
 }
 
 
+# Smallest admissible value of the numeric keys that count or divide something.
+AT_LEAST: dict[str, float] = {
+    "hidden": 1,
+    "layers": 1,
+    "batch_size": 1,
+    "buffer_size": 1,
+    "relabel_k": 0,
+    "warmup_steps": 0,
+    "total_steps": 0,
+    "episodes_per_cycle": 1,
+    "utd": 0.0,
+    "updates_per_cycle": 0,
+    "eval_every_steps": 1,
+    "eval_episodes": 1,
+    "checkpoint_every_steps": 1,
+    "demo_episodes": 0,
+    "demo_batch": 1,
+    "threads": 1,
+    "clip_obs": 0.0,
+    "norm_eps": 0.0,
+    "norm_clip": 0.0,
+}
+_KINDS = {int: "an integer", float: "a number", bool: "true or false", str: "text", dict: "a mapping"}
+
+
+def _unknown_key(key: str, known: list[str]) -> str:
+    ratio = {k: difflib.SequenceMatcher(None, key, k).ratio() for k in known}
+    best = max(ratio.values())
+    close = sorted((k for k in known if ratio[k] >= max(0.6, best - 0.1)), key=lambda k: -ratio[k])[:3]
+    if not close:
+        return f"unknown config key {key!r} (a run folder's config.yaml lists every key)"
+    return f"unknown config key {key!r}; did you mean {' or '.join(close)}?"
+
+
+def _typed(key: str, value: Any, hint: Any) -> Any:
+    """``value`` as the key's type (a number written as text, e.g. YAML's ``1e-3``, is converted),
+    or a ValueError naming the key and what it takes."""
+    union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+    kinds = typing.get_args(hint) if union else (hint,)
+    if value is None and type(None) in kinds:
+        return None
+    if isinstance(value, bool):
+        if bool in kinds:
+            return value
+    elif isinstance(value, dict):
+        if dict in kinds:
+            return value
+    elif isinstance(value, str) and str in kinds:
+        return value
+    elif int in kinds or float in kinds:
+        number = _number(value)
+        if number is not None and float in kinds:
+            return float(number)
+        if number is not None and float(number).is_integer():
+            return int(number)
+    want = " or ".join(_KINDS.get(k, "null") for k in kinds)
+    raise ValueError(f"config key {key!r} must be {want}, got {value!r}")
+
+
+def _number(value: Any) -> float | int | None:
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            return None
+    if isinstance(value, int | float) and math.isfinite(value):
+        return value
+    return None
+
+
 def parse_overrides(items: list[str]) -> dict:
     """``KEY=VALUE`` strings (the CLI's ``--set``) -> a dict of YAML-typed values."""
     out = {}
@@ -138,10 +213,19 @@ def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}")
     values = {**PRESETS[preset], **(overrides or {}), "preset": preset}
-    known = {f.name for f in dataclasses.fields(Config)}
-    unknown = sorted(set(values) - known)
+    known = [f.name for f in dataclasses.fields(Config)]
+    unknown = sorted(set(values) - set(known))
     if unknown:
-        raise ValueError(f"unknown config keys {unknown}")
+        raise ValueError("; ".join(_unknown_key(k, known) for k in unknown))
+    hints = typing.get_type_hints(Config)
+    values = {k: _typed(k, v, hints[k]) for k, v in values.items()}
+    for key, low in AT_LEAST.items():
+        if key in values and values[key] < low:
+            raise ValueError(f"config key {key!r} must be at least {low}, got {values[key]!r}")
+    if not 0.0 <= values.get("gamma", 0.0) < 1.0:
+        raise ValueError(f"gamma must be in [0, 1), got {values['gamma']!r}")
+    if not 0.0 <= values.get("polyak", 0.0) <= 1.0:
+        raise ValueError(f"polyak must be in [0, 1], got {values['polyak']!r}")
     if not 0.0 <= float(values.get("demo_start_prob", 0.0)) <= 1.0:
         raise ValueError(f"demo_start_prob must be in [0, 1], got {values['demo_start_prob']!r}")
     if values.get("obs_encoding", "raw") not in ENCODINGS:
@@ -152,13 +236,28 @@ def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
 
 
 def load_config(path: str | Path, preset: str | None = None) -> Config:
-    """YAML file of overrides; its ``preset`` key (or the argument) picks the base."""
-    data = yaml.safe_load(Path(path).read_text()) or {}
+    """YAML file of overrides; its ``preset`` key (or the argument) picks the base.
+
+    Every problem with the file (unreadable, not YAML, not a mapping, a bad key or value) is
+    a ValueError of one line that names it.
+    """
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read ({e.strerror or e})") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as e:
+        where = getattr(e, "problem_mark", None)
+        at = f" at line {where.line + 1}" if where is not None else ""
+        reason = getattr(e, "problem", None) or type(e).__name__
+        raise ValueError(f"{path}: not a YAML file ({reason}{at})") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping of config keys")
     base = preset or data.pop("preset", "cpu")
     data.pop("preset", None)
-    return make_config(base, data)
+    try:
+        return make_config(base, data)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
 
 
 def save_config(cfg: Config, path: str | Path) -> None:

@@ -41,6 +41,8 @@ def evaluate(
 
     ``options`` go to every reset, e.g. ``{"goal": g_star}`` to evaluate an instruction's goal.
     """
+    if episodes < 1:
+        raise ValueError(f"an evaluation needs at least one episode, got {episodes}")
     runs = [run_episode(env, policy, seed + i, options) for i in range(episodes)]
     return {
         "success_rate": float(np.mean([r["success"] for r in runs])),

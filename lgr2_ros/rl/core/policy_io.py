@@ -22,10 +22,11 @@ import torch
 
 from lgr2_ros.rl.core.networks import TanhGaussianActor
 from lgr2_ros.rl.core.obs_encoding import ObsEncoding
+from lgr2_ros.rl.core.records import POLICY_METADATA, dumps
 
 FORMAT = "lgr2_policy"
 VERSION = 1
-METADATA = "metadata.json"
+METADATA = POLICY_METADATA
 
 
 class PolicyLoadError(RuntimeError):
@@ -58,13 +59,20 @@ def write_policy_folder(folder: str | Path, metadata: dict, weights: dict[str, d
         _atomic_write(path, lambda p, s=state: torch.save({k: v.detach().cpu() for k, v in s.items()}, p))
         files[name] = {"file": path.name, "sha256": sha256(path)}
     meta = {"format": FORMAT, "version": VERSION, **metadata, "weights": files}
-    _atomic_write(folder / METADATA, lambda p: p.write_text(json.dumps(meta, indent=2) + "\n"))
+    _atomic_write(folder / METADATA, lambda p: p.write_text(dumps(meta, indent=2) + "\n"))
     return folder
 
 
 def read_metadata(folder: str | Path) -> dict:
     path = Path(folder) / METADATA
     if not path.is_file():
+        folder = Path(folder)
+        if not folder.exists():
+            raise PolicyLoadError(f"{folder} does not exist (no {METADATA} to read)")
+        if (folder / "policy" / METADATA).is_file():
+            raise PolicyLoadError(f"{folder} is a training run; its policy is {folder / 'policy'}")
+        if not folder.is_dir():
+            raise PolicyLoadError(f"{folder} is a file; a policy is a folder with a {METADATA}")
         raise PolicyLoadError(f"{folder}: no {METADATA}; is this an exported policy folder?")
     try:
         meta = json.loads(path.read_text())

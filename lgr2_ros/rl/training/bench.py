@@ -11,22 +11,24 @@ analytic FLOP count of an update (``sac.update_flops``) by the time.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
 
 from lgr2_ros.envs import horizon
 from lgr2_ros.envs import make as make_env
+from lgr2_ros.envs.bench import at_least
 from lgr2_ros.rl.algos.sac_her import SACHER
 from lgr2_ros.rl.core.allocator import tune_allocator
 from lgr2_ros.rl.core.config import bf16_hardware, make_config
 from lgr2_ros.rl.core.networks import EnsembleCritic
+from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.rl.core.sac import SACAgent, update_flops
 
 HIDDEN, LAYERS, BATCH = 256, 3, 256
@@ -54,11 +56,15 @@ ABLATION: list[tuple[str, dict]] = [
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", default="pick_place", help="task name or gymnasium id (default pick_place)")
-    parser.add_argument("--rounds", type=int, default=5, help="alternating timed blocks per learner")
-    parser.add_argument("--block-episodes", type=int, default=3, help="episodes per timed block")
-    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: the cpu preset's)")
-    parser.add_argument("--updates", type=int, default=40, help="updates per micro-benchmark repetition")
+    parser.add_argument("--task", default="pick_place", help="task name or gymnasium id")
+    parser.add_argument("--rounds", type=at_least(1), default=5, help="alternating timed blocks per learner")
+    parser.add_argument("--block-episodes", type=at_least(1), default=3, help="episodes per timed block")
+    parser.add_argument(
+        "--threads", type=at_least(1), default=None, help="torch threads (default: the cpu preset's)"
+    )
+    parser.add_argument(
+        "--updates", type=at_least(1), default=40, help="updates per micro-benchmark repetition"
+    )
     parser.add_argument("--no-sb3", action="store_true", help="skip stable-baselines3 (ours only)")
     parser.add_argument(
         "--sb3-default-threads",
@@ -175,7 +181,10 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(cfg.threads)
     malloc_tuned = tune_allocator()  # process-wide: SB3's blocks get it too
     torch.manual_seed(0)
-    env = make_env(args.task)
+    try:
+        env = make_env(args.task)
+    except (ValueError, gym.error.Error) as e:
+        raise SystemExit(f"lgr2 bench sac: {e}") from None
     ours = SACHER(env, args.task, cfg, seed=0)
     for i in range(2):  # fill the buffer and normalisers; not timed
         ours.collect_episode(env, 10_000 + i, random_actions=True)
@@ -278,9 +287,8 @@ def run(args: argparse.Namespace) -> int:
         "note": "medians of alternating blocks in one process; the machine is shared, so absolute "
         "numbers are noisy but ours and SB3 see the same load",
     }
-    text = json.dumps(result)
-    print(text)
+    print(dumps(result))
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+        Path(args.out).write_text(dumps(result, indent=2) + "\n")
     return 0

@@ -36,13 +36,19 @@ class MetricsLog:
         self.fields: list[str] = []
         self.rows: list[dict] = []
         if path.exists():
-            with path.open(newline="") as f:
-                reader = csv.DictReader(f)
-                self.fields = list(reader.fieldnames or [])
-                self.rows = list(reader)
+            try:
+                with path.open(newline="") as f:
+                    reader = csv.DictReader(f)
+                    self.fields = list(reader.fieldnames or [])
+                    self.rows = list(reader)
+            except (csv.Error, UnicodeDecodeError) as e:
+                raise ValueError(
+                    f"{path} is not a readable CSV ({e}); delete it or use another --out"
+                ) from None
 
     def truncate(self, step: int) -> None:
-        self.rows = [r for r in self.rows if int(float(r["step"])) <= step]
+        """Keep the rows up to ``step`` (a row without a readable step is dropped)."""
+        self.rows = [r for r in self.rows if (s := _step(r)) is not None and s <= step]
         self._rewrite()
 
     def append(self, row: dict) -> None:
@@ -57,3 +63,10 @@ class MetricsLog:
 
     def _rewrite(self) -> None:
         write_rows(self.path, self.rows, self.fields)
+
+
+def _step(row: dict) -> int | None:
+    try:
+        return int(float(row.get("step") or ""))
+    except (TypeError, ValueError, OverflowError):
+        return None

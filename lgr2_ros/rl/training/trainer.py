@@ -2,12 +2,14 @@
 metrics, atomic checkpoints and exact resume.
 
 A cycle collects ``episodes_per_cycle`` episodes, then takes ``utd`` updates per collected
-step (fractions carry over) or a fixed ``updates_per_cycle``. Training episode i is reset
-with a seed derived from (seed, i), and checkpoints are taken only between cycles, so the
-checkpoint (algorithm state, RNG states, counters) is the whole state: a run killed at any
-moment and resumed from its last checkpoint continues bit for bit as if never stopped.
-Evaluation runs the deterministic policy on a fixed set of seeded episodes in its own
-environment and touches no training RNG.
+step (fractions carry over) or a fixed ``updates_per_cycle``. Episodes are whole, so a run
+takes ``total_steps`` rounded up to the end of the episode that reaches it: the last cycle
+collects no episode beyond that one (a finished run given more steps continues from there).
+Training episode i is reset with a seed derived from (seed, i), and checkpoints are taken
+only between cycles, so the checkpoint (algorithm state, RNG states, counters) is the whole
+state: a run killed at any moment and resumed from its last checkpoint continues bit for
+bit as if never stopped. Evaluation runs the deterministic policy on a fixed set of seeded
+episodes in its own environment and touches no training RNG.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ CHECKPOINT = "checkpoint.pt"
 METRICS_CSV = "metrics.csv"
 # Config keys a resumed run may change (more steps, other logging cadence, other thread count).
 RESUMABLE_CHANGES = {"total_steps", "eval_every_steps", "eval_episodes", "checkpoint_every_steps", "threads"}
+CHECKPOINT_KEYS = ("task", "algo", "seed", "config", "counters", "window", "last_eval", "torch_rng", "state")
 
 
 def episode_seed(seed: int, episode: int) -> int:
@@ -70,14 +73,16 @@ class Trainer:
     ) -> None:
         self.task, self.algo_name, self.seed, self.cfg = task, algo, seed, cfg
         self.out = Path(out_dir)
-        self.out.mkdir(parents=True, exist_ok=True)
         self.progress, self.tensorboard = progress, tensorboard
         torch.set_num_threads(cfg.threads)
         tune_allocator()
         torch.manual_seed(seed)
         # env_factory (e.g. the ROS graph): one environment; evaluations run between its episodes
-        self.env = env_factory() if env_factory is not None else make_env(task)
-        self.eval_env = self.env if env_factory is not None else make_env(task)
+        try:
+            self.env = env_factory() if env_factory is not None else make_env(task)
+            self.eval_env = self.env if env_factory is not None else make_env(task)
+        except gym.error.Error as e:  # an unknown or unregistered gymnasium id
+            raise ValueError(f"task {task!r}: {e}") from None
         self.algo: Algorithm = algorithm_class(algo)(self.env, task, cfg, seed)
         # training episodes only; evaluation and the algorithm's own demonstrations start as usual
         self.train_env: gym.Env = self.env
@@ -93,6 +98,7 @@ class Trainer:
         }
         self.window: dict[str, list[float]] = {}
         self.last_eval: dict = {}
+        self.out.mkdir(parents=True, exist_ok=True)  # only now: a refused run leaves no folder behind
         self.log = MetricsLog(self.out / METRICS_CSV)
         if (self.out / CHECKPOINT).exists():
             self.load_checkpoint()
@@ -118,7 +124,17 @@ class Trainer:
         )
 
     def load_checkpoint(self) -> None:
-        ckpt = torch.load(self.out / CHECKPOINT, map_location="cpu", weights_only=False)
+        path = self.out / CHECKPOINT
+        try:
+            ckpt = torch.load(path, map_location="cpu", weights_only=False)
+            missing = [k for k in CHECKPOINT_KEYS if k not in ckpt]
+        except Exception as exc:  # truncated, not a torch file, unpickling junk: all the same to a user
+            raise ValueError(
+                f"{path} is corrupt or not a checkpoint ({type(exc).__name__} while loading it); "
+                "delete it to start the run again, or use another --out"
+            ) from None
+        if missing:
+            raise ValueError(f"{path} is not a checkpoint of this trainer (no {', '.join(missing)})")
         for key, mine in (("task", self.task), ("algo", self.algo_name), ("seed", self.seed)):
             if ckpt[key] != mine:
                 raise ValueError(
@@ -130,7 +146,10 @@ class Trainer:
             raise ValueError(
                 f"{self.out / CHECKPOINT} was trained with different settings for {sorted(changed)}"
             )
-        self.algo.load_state_dict(ckpt["state"])
+        try:
+            self.algo.load_state_dict(ckpt["state"])
+        except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+            raise ValueError(f"{path} does not fit this run ({type(exc).__name__}: {exc})") from None
         self.counters = ckpt["counters"]
         self.window, self.last_eval = ckpt["window"], ckpt["last_eval"]
         torch.set_rng_state(ckpt["torch_rng"])
@@ -146,6 +165,8 @@ class Trainer:
         cfg, c = self.cfg, self.counters
         steps = 0
         for _ in range(cfg.episodes_per_cycle):
+            if steps > 0 and c["steps"] >= cfg.total_steps:
+                break  # the budget is spent: no episode beyond the one that reached it
             warm = c["steps"] < cfg.warmup_steps
             stats = self.algo.collect_episode(self.train_env, episode_seed(self.seed, c["episodes"]), warm)
             if isinstance(self.train_env, DemoStarts):
