@@ -152,7 +152,7 @@ def _parsers() -> list[tuple[str, argparse.ArgumentParser]]:
 
 
 # Options of commands this suite does not own that have no help text yet.
-OWNED_ELSEWHERE = {"translate": {"--task"}, "plot": {"--title"}}
+OWNED_ELSEWHERE: dict[str, set[str]] = {}
 
 
 def test_every_option_of_every_command_has_help_and_shows_its_default() -> None:

@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", nargs="+", help="run folders (each with metrics.csv) or metrics CSV files")
     parser.add_argument("--out", default="success.png", help="PNG to write")
     parser.add_argument("--metric", default="eval/success_rate", help="CSV column to plot")
-    parser.add_argument("--title", default=None)
+    parser.add_argument("--title", default=None, help="figure title (default: the metric's name)")
 
 
 def _csv_path(path: Path) -> Path:

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("instruction", nargs="?", help="the instruction (with --code: kept as provenance)")
-    parser.add_argument("--task", required=True, choices=TASKS)
+    parser.add_argument("--task", required=True, choices=TASKS, help="the task the instruction is for")
     parser.add_argument("--backend", default="rules", choices=BACKENDS, help="default: rules (offline)")
     parser.add_argument("--code", metavar="FILE", help="parse a reward-coder program from FILE ('-' = stdin)")
     parser.add_argument(

@@ -35,7 +35,7 @@ from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_recorder, profile
-from lgr2_ros.bagio.metrics import EpisodeData, episode_metrics, summarize
+from lgr2_ros.bagio.metrics import EpisodeData, episode_metrics, round_episode, summarize
 from lgr2_ros.bagio.recorder import BagRecorder
 from lgr2_ros.graph.episodes import instruction_for, max_ticks
 from lgr2_ros.graph.state import required_inputs
@@ -273,7 +273,7 @@ class Evaluate(Lgr2Node):
             **self.policy,
             **summarize(self.results),
             "bag": self.param("bag") or None,
-            "episode_results": self.results,
+            "episode_results": [round_episode(r) for r in self.results],
         }
 
     def close(self) -> None:

@@ -63,11 +63,14 @@ class Language(Lgr2Node):
             goal = params.goal if params.goal_source == "instruction" else None
             if goal is not None:
                 self.goal_pub.publish(convert.point_to_msg(data.Point(self.now_ns(), goal)))
+            notes = "; ".join(params.warnings)
             self.status(
                 "accepted",
-                f"goal {goal} tolerance {params.tolerance:g}",
+                f"goal {goal} tolerance {params.tolerance:g}" + (f"; warnings: {notes}" if notes else ""),
+                level=1 if notes else 0,
                 instruction=text,
                 goal=json.dumps(params.goal),
+                warnings=json.dumps(list(params.warnings)),
             )
 
 
