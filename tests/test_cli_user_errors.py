@@ -151,10 +151,6 @@ def _parsers() -> list[tuple[str, argparse.ArgumentParser]]:
     return out
 
 
-# Options of commands this suite does not own that have no help text yet.
-OWNED_ELSEWHERE: dict[str, set[str]] = {}
-
-
 def test_every_option_of_every_command_has_help_and_shows_its_default() -> None:
     undocumented, no_default = {}, {}
     for name, parser in _parsers():
@@ -171,8 +167,6 @@ def test_every_option_of_every_command_has_help_and_shows_its_default() -> None:
                 continue
             if "default" not in formatter._expand_help(action):
                 no_default.setdefault(name, set()).add(flag)
-    for name, flags in OWNED_ELSEWHERE.items():
-        undocumented[name] = undocumented.get(name, set()) - flags
     assert {n: f for n, f in undocumented.items() if f} == {}
     assert no_default == {}
 
