@@ -1,9 +1,10 @@
 """The paper's comparison (Figures 2 and 3): methods x tasks x seeds under one budget, one CSV per run.
 
-Every run goes through the core trainer (the same loop as ``lgr2 train``, resumable from its
-checkpoint) into ``<runs>/<task>/<algo>/seed<N>/`` with its ``metrics.csv``; pick_place gives
-every method the same single scripted demonstration (DAC always uses one; BC at the lower level
-for the hierarchies, at the only level for l2r). Then one ``lgr2 plot`` PNG per task and
+Every run goes through ``lgr2 sweep``'s engine (Ray tasks running the one Trainer, resumable
+from their checkpoints; ``--jobs`` CPUs locally, or ``--address`` of a cluster) into
+``<runs>/<task>/<algo>/seed<N>/`` with its ``metrics.csv``; pick_place gives every method the
+same single scripted demonstration (DAC always uses one; BC at the lower level for the
+hierarchies, at the only level for l2r). Then one ``lgr2 plot`` PNG per task and
 ``<results>/summary.csv`` (final and best success per run, mean subgoal distance and reward
 drift where the method has them), ``by_method.csv`` (mean and std over seeds) and ``tables.md``
 (the README's markdown tables), all three built from the files committed under ``<results>``:
@@ -13,12 +14,12 @@ one episode per cycle). ``--set KEY=VALUE`` overrides the config of every run: a
 preset's UTD 1 the two-level methods train ~70 steps/s alone on one core of an AMX Xeon (bf16
 matmuls; 20-35 when runs share the box); with ``--set utd=0.1`` (the paper's regime: 10 batches
 per episode) ~360 there, so a 300k-step maze run is ~15 min, and ~80-100 on an AVX-512 Xeon
-without bf16 units (fp32), ~1 h. Run slices with --algos/--tasks/--seeds (resumable) and
-``--jobs`` processes; ``--report`` rebuilds the summaries and figures of the finished runs in
-runs/ (success and final goal distance vs steps per task, the HER ablation). ``--fresh N`` also
-evaluates every finished run's exported policy on N episodes seeded from 2,000,000 on (the
-trainer's evaluation set starts at 1,000,000; training episodes draw 32-bit hashed seeds), since
-the 20 evaluation episodes of training are one small, fixed sample; each run's result lands in
+without bf16 units (fp32), ~1 h. Run slices with --algos/--tasks/--seeds (resumable);
+``--report`` rebuilds the summaries and figures of the finished runs in runs/ (success and final
+goal distance vs steps per task, the HER ablation). ``--fresh N`` also evaluates every finished
+run's exported policy on N episodes seeded from 2,000,000 on (the trainer's evaluation set
+starts at 1,000,000; training episodes draw 32-bit hashed seeds), since the 20 evaluation
+episodes of training are one small, fixed sample; each run's result lands in
 ``<results>/<task>/<method>/seed<N>/fresh.json`` beside its metrics.csv. ``--rebuild`` needs
 neither training nor runs/: it rebuilds the three summaries of ``--results`` from those
 committed files. Every statistic is computed from the per-run values as measured and rounded
@@ -36,7 +37,6 @@ import json
 import shutil
 import subprocess
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -44,78 +44,42 @@ from tqdm import tqdm
 
 from lgr2_ros.rl.core.config import parse_overrides
 from lgr2_ros.rl.core.seeds import HELD_OUT_SEED
+from lgr2_ros.rl.training import sweep
 from lgr2_ros.rl.training.metrics import write_rows
 
 METHODS = ("lgr2", "hier", "hac", "dac", "lgr2_no_her", "l2r")
 TASKS = ("maze", "pick_place")
-DEMO_TASKS = ("pick_place", "bin", "kitchen")
 GOAL_SUCCESS = 0.8  # LGR2's success goal on maze and pick_place
 FIRST_GOAL = f"first_step_success_ge_{GOAL_SUCCESS}"
 EASY = {"hidden": 64, "batch_size": 128, "warmup_steps": 300}
 
 
 def parse_method(spec: str) -> tuple[str, dict]:
-    """``lgr2`` or ``lgr2:rphi_on=reached,subgoal_radius=0.1`` -> (algorithm, cfg.extra options);
-    a variant's runs live in ``<runs>/<task>/<spec with ':' and ',' as '+'>/seed<N>``."""
-    algo, _, options = spec.partition(":")
+    """``lgr2`` or ``lgr2:rphi_on=reached,subgoal_radius=0.1`` -> (algorithm, cfg.extra options), one
+    of the paper's methods; a variant's runs live in ``<runs>/<task>/<method_dir(spec)>/seed<N>``."""
+    try:
+        algo, options = sweep.parse_method(spec)
+    except ValueError as e:
+        raise SystemExit(f"hier_compare: {e}") from None
     if algo not in METHODS:
         raise SystemExit(f"hier_compare: unknown method {algo!r} in {spec!r}; choose from {METHODS}")
-    return algo, parse_overrides(options.split(",")) if options else {}
-
-
-def run_name(spec: str) -> str:
-    return spec.replace(":", "+").replace(",", "+")
+    return algo, options
 
 
 def run_dir(root: Path, task: str, spec: str, seed: int) -> Path:
     """Where one (task, method, seed) run lives under ``root`` (runs or results)."""
-    return root / task / run_name(spec) / f"seed{seed}"
+    return root / task / sweep.method_dir(spec) / f"seed{seed}"
 
 
-def train(task: str, spec: str, seed: int, steps: int, preset: str, runs: Path, overrides: dict) -> Path:
-    import torch
-
-    from lgr2_ros.rl.core.config import make_config
-    from lgr2_ros.rl.training.trainer import Trainer
-
-    torch.set_num_threads(1)
-    algo, options = parse_method(spec)
-    cfg = make_config(
-        preset,
-        {
-            "total_steps": steps,
-            "demo_episodes": 1 if task in DEMO_TASKS else 0,
-            "eval_every_steps": max(steps // 20, 1000),
-            "eval_episodes": 20,
-            "checkpoint_every_steps": max(steps // 10, 2000),
-            **overrides,
-            "extra": {**overrides.get("extra", {}), **options},
-        },
-    )
-    out = run_dir(runs, task, spec, seed)
-    Trainer(task, algo, seed, cfg, out, progress=False, tensorboard=False).train()
-    return out
-
-
-def train_easy(spec: str, seed: int, steps: int, runs: Path) -> Path:
-    """The easy maze (the registered ``easy_maze`` task) with the learning test's settings, for every
-    method: one episode per cycle, an evaluation every 600 steps."""
-    import torch
-
-    from lgr2_ros.rl.core.config import make_config
-    from lgr2_ros.rl.training.trainer import Trainer
-
-    torch.set_num_threads(1)
-    algo, options = parse_method(spec)
-    hierarchical = algo not in ("dac", "l2r")
-    extra = {"k": 5, "high_updates_ratio": 0.5, **options} if hierarchical else options
-    cfg = make_config(
-        "cpu",
-        {**EASY, "total_steps": steps, "eval_every_steps": 600, "episodes_per_cycle": 1, "extra": extra},
-    )
-    out = run_dir(runs, "easy_maze", spec, seed)
-    Trainer("easy_maze", algo, seed, cfg, out, progress=False, tensorboard=False).train()
-    return out
+def sweep_run(task: str, spec: str, seed: int, steps: int, preset: str, overrides: dict) -> sweep.Run:
+    """One run of the grid. The easy maze takes the learning test's settings for every method (64-wide
+    nets, one episode per cycle, an evaluation every 600 steps, k 5 for the hierarchies)."""
+    if task != "easy_maze":
+        return sweep.Run(task, spec, seed, steps, preset, overrides)
+    algo, _ = parse_method(spec)
+    extra = {"k": 5, "high_updates_ratio": 0.5} if algo not in ("dac", "l2r") else {}
+    easy = {**EASY, "eval_every_steps": 600, "episodes_per_cycle": 1, "extra": extra}
+    return sweep.Run(task, spec, seed, steps, "cpu", easy)
 
 
 def last_step(path: Path) -> int | None:
@@ -436,7 +400,7 @@ def adopt_listed_fresh(results: Path, episodes: int) -> list[Path]:
 
 
 def spec_name(folder: str) -> str:
-    """The method spec of a run folder name (``run_name`` reversed): lgr2+a=1+b=2 -> lgr2:a=1,b=2."""
+    """The method spec of a run folder name (``sweep.method_dir`` reversed): lgr2+a=1+b=2 -> lgr2:a=1,b=2."""
     algo, _, options = folder.partition("+")
     return f"{algo}:{options.replace('+', ',')}" if options else algo
 
@@ -480,7 +444,8 @@ def main() -> None:
         metavar="KEY=VALUE",
         help="config override for every run, YAML-typed (repeatable), e.g. --set utd=0.1",
     )
-    p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--jobs", type=int, default=1, help="CPUs of the local Ray instance (one run per CPU)")
+    p.add_argument("--address", default=None, help="join this Ray cluster instead (see lgr2 sweep)")
     p.add_argument("--runs", default="runs/compare")
     p.add_argument("--results", default="results/hier_compare")
     p.add_argument("--report", action="store_true", help="no training: summary and plots of existing runs")
@@ -515,15 +480,10 @@ def main() -> None:
     if args.report:
         grid = finished(grid, runs, args.steps)
     else:
-        with ProcessPoolExecutor(args.jobs) as pool:
-            futures = [
-                pool.submit(train_easy, a, s, args.steps, runs)
-                if t == "easy_maze"
-                else pool.submit(train, t, a, s, args.steps, args.preset, runs, overrides)
-                for t, a, s in grid
-            ]
-            for f in futures:
-                f.result()
+        todo = [sweep_run(t, a, s, args.steps, args.preset, overrides) for t, a, s in grid]
+        done = sweep.run_sweep(todo, runs, address=args.address, num_cpus=args.jobs)
+        if done["failed"]:
+            raise SystemExit(f"hier_compare: {done['failed']} of {done['runs']} runs failed (see above)")
     for t, a, sd in grid:  # the per-run CSVs travel with the results (checkpoints stay in runs/)
         src = run_dir(runs, t, a, sd) / "metrics.csv"
         dest = run_dir(results, t, a, sd) / "metrics.csv"
