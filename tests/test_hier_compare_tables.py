@@ -172,7 +172,7 @@ def test_span_and_spec_names(hc) -> None:
     assert hc.span(["427000", "", "450000"]) == "427-450k, 1 never"
     assert hc.span(["", ""]) == "never" and hc.span([202566, 202566]) == "202k"
     spec = "lgr2:subgoal_reach=2.0,high_gamma=0.74"
-    assert hc.spec_name(hc.run_name(spec)) == spec and hc.spec_name("hac") == "hac"
+    assert hc.spec_name(hc.sweep.method_dir(spec)) == spec and hc.spec_name("hac") == "hac"
 
 
 GRIDS = sorted(p.parent.name for p in (ROOT / "results").glob("*/tables.md"))
