@@ -176,3 +176,12 @@ def test_obs_layout_names_contiguous_slices_that_cover_the_observation(task) -> 
         a, b = u.obs_layout["block_pos"]
         np.testing.assert_allclose(obs["observation"][a:b], obs["achieved_goal"])
     env.close()
+
+
+def test_a_variant_task_is_its_base_task_to_the_expert_and_the_language_stage() -> None:
+    from lgr2_ros.world.tasks import spec
+
+    env = lgr2_envs.make("easy_maze")
+    assert env.unwrapped.task_name == spec("easy_maze").base == "maze"
+    assert spec("maze").base == "maze"
+    env.close()

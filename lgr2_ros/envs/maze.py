@@ -149,7 +149,8 @@ class EasyMazeEnv(MazeEnv):
     """The maze with fixed walls, the goal at the centre of cell (2, 2) and a start on the ring two
     cells around it (so never already within eps of the goal): the CI-sized learning problem.
 
-    ``task_name`` stays "maze": the maze's expert, observation layout and language stage serve it.
+    ``task_name`` stays "maze" (``TaskSpec.variant_of``): the maze's expert, observation layout and
+    reward parameters serve it.
     """
 
     def __init__(self, render_mode: str | None = None, width: int = 640, height: int = 480) -> None:

@@ -55,7 +55,8 @@ class TaskSpec:
     Euclidean norm of every group's error is within ``tolerance`` (one group = plain
     distance; the kitchen has one group per gym sub-task, as FrankaKitchen-v1 scores them).
     ``demonstration``: the paper's protocol allows one scripted demonstration at the lower
-    level. ``on_graph``: the ROS graph (bridge, planner, controller) runs it.
+    level. ``on_graph``: the ROS graph (bridge, planner, controller) runs it. ``variant_of``: the
+    task this one is a variant of (its expert, observation layout and reward parameters serve it).
     """
 
     name: str
@@ -67,6 +68,7 @@ class TaskSpec:
     goal_names: tuple[str, ...] = XYZ
     demonstration: bool = False
     on_graph: bool = True
+    variant_of: str | None = None
 
     @property
     def k(self) -> int:
@@ -76,6 +78,11 @@ class TaskSpec:
     @property
     def language(self) -> bool:
         return self.name in LANGUAGE_TASKS
+
+    @property
+    def base(self) -> str:
+        """The task whose expert, observation layout and reward parameters this one takes."""
+        return self.variant_of or self.name
 
 
 TASKS: dict[str, TaskSpec] = {
@@ -103,7 +110,7 @@ TASKS: dict[str, TaskSpec] = {
         TaskSpec("reach", "lgr2/Reach-v0", 50, 0.05),
         # The maze with fixed walls, a fixed goal cell and starts two cells from it (k 5 x n 6):
         # the CI-sized learning problem.
-        TaskSpec("easy_maze", "lgr2/EasyMaze-v0", 30, 0.05, on_graph=False),
+        TaskSpec("easy_maze", "lgr2/EasyMaze-v0", 30, 0.05, on_graph=False, variant_of="maze"),
     )
 }
 

@@ -2,9 +2,8 @@
 
 A record names the task it was translated for. The algorithms' r_phi (``rl.algos.l2r``),
 ``lgr2 train`` / ``lgr2 evaluate`` and the planner and evaluate nodes accept it only for
-that task, as policies are accepted only for theirs (``policy_io.check_task``). A task that
-is another task under a second name takes that task's records: the easy maze is a maze
-(``EasyMazeEnv.task_name`` is "maze"), so maze parameters serve it.
+that task, as policies are accepted only for theirs (``policy_io.check_task``). A variant of a
+task takes that task's records (``TaskSpec.variant_of``): maze parameters serve the easy maze.
 """
 
 from __future__ import annotations
@@ -17,8 +16,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from lgr2_ros.language import RewardParams
 
-# task -> the task whose reward parameters it takes (its environment's ``task_name``)
-REWARD_TASK_OF: dict[str, str] = {"easy_maze": "maze"}
+from lgr2_ros.world.tasks import TASKS
 
 
 class RewardParamsError(ValueError):
@@ -27,7 +25,7 @@ class RewardParamsError(ValueError):
 
 def reward_task(task: str) -> str:
     """The task whose reward parameters ``task`` takes (itself, but "maze" for the easy maze)."""
-    return REWARD_TASK_OF.get(task, task)
+    return TASKS[task].base if task in TASKS else task
 
 
 def check_reward_task(params: RewardParams | Mapping[str, Any], task: str) -> None:
