@@ -51,3 +51,16 @@ def encode_video(frames: Sequence[np.ndarray], fps: float = 10.0, fmt: str = "mp
             writer.send(np.ascontiguousarray(a))
         writer.close()
         return path.read_bytes(), mime
+
+
+def fit_width(frame: np.ndarray, width: int) -> np.ndarray:
+    """``frame`` (H x W x 3 uint8) shrunk, aspect kept and pixels area-averaged, to ``width``
+    pixels wide; a frame that is not wider comes back as it is."""
+    a = np.asarray(frame, dtype=np.uint8)[..., :3]
+    h, w = a.shape[:2]
+    if w <= width:
+        return a
+    from PIL import Image
+
+    size = (int(width), max(1, round(h * width / w)))
+    return np.asarray(Image.fromarray(np.ascontiguousarray(a)).resize(size, Image.Resampling.BOX))

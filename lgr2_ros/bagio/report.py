@@ -12,6 +12,13 @@ The plot has, per episode, a top view (x [m], y [m]) and, where the goal's heigh
 (every task but the maze: pick_place, bin, reach), a side view of the heights over time
 (z [m] against t [s]) with the goal's z and its tolerance band; one legend names every mark.
 The summary's keys carry their units (``metrics.UNITS``, also in ``--help``).
+
+With ``--html [OUT.html]`` it also writes one self-contained page of the bag (``page``): the
+summary beside the one recorded live, the policy that ran, one row per episode, the figure,
+and the colour camera's frames as one video per episode when the bag recorded them.
+
+Exit status: 0 with the summary printed; 2 when the bag does not exist or cannot be read as a
+rosbag2 bag, or an option is out of range (one line on stderr).
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ from rosbags.rosbag2 import Reader
 
 from lgr2_msgs_py import names
 from lgr2_ros.bagio.metrics import UNITS, EpisodeData, episode_metrics, round_episode, summarize
+from lgr2_ros.bagio.page import MAX_FPS, MIN_FPS, VIDEO_WIDTH, build_page, episode_videos
 from lgr2_ros.bagio.recorder import typestore
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.maze_layout import MazeLayout
@@ -44,6 +52,8 @@ class BagEpisode:
     layout: MazeLayout | None = None
     bin_pos: np.ndarray | None = None
     metrics: dict = field(default_factory=dict)
+    start_ns: int = 0  # the episode's window on the ticks' stamps, first and last tick
+    end_ns: int = 0
 
 
 @dataclass
@@ -52,6 +62,14 @@ class BagContents:
     counts: dict[str, int]
     episodes: list[BagEpisode]
     summary: dict
+    types: dict[str, str] = field(default_factory=dict)  # topic -> message type
+    custom: dict[str, str] = field(default_factory=dict)  # the metadata's custom data
+    duration_ns: int = 0
+
+
+# camera streams: no episode is computed from them, so read_bag leaves them serialized
+# (``page.episode_videos`` decodes the colour frames one at a time)
+CAMERA_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo", "sensor_msgs/msg/CompressedImage")
 
 
 def read_bag(path: str | Path) -> BagContents:
@@ -63,10 +81,17 @@ def read_bag(path: str | Path) -> BagContents:
             for c in reader.connections
         }
         counts = {c.topic: c.msgcount for c in reader.connections}
-        for conn, t, raw in reader.messages():
+        types = {c.topic: c.msgtype for c in reader.connections}
+        custom = getattr(getattr(reader.storage, "metadata", None), "custom", None) or {}
+        duration = reader.duration if reader.message_count else 0
+        wanted = [c for c in reader.connections if c.msgtype not in CAMERA_TYPES]
+        for conn, t, raw in reader.messages(connections=wanted) if wanted else ():
             msgs.setdefault(conn.topic, []).append((t, store.deserialize_cdr(raw, conn.msgtype)))
     episodes = _episodes(msgs)
-    return BagContents(qos, counts, episodes, summarize([e.metrics for e in episodes]))
+    summary = summarize([e.metrics for e in episodes])
+    return BagContents(
+        qos, counts, episodes, summary, types, {str(k): str(v) for k, v in custom.items()}, duration
+    )
 
 
 def _events(msgs: dict, node: str, event: str) -> list[tuple[int, dict[str, str]]]:
@@ -102,7 +127,7 @@ def _episodes(msgs: dict) -> list[BagEpisode]:
             _ns(m.header.stamp): np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
             for _, m in msgs.get(names.OBJECT_POSE, [])
         }
-        ep = BagEpisode(int(kv["episode"]), task, data)
+        ep = BagEpisode(int(kv["episode"]), task, data, start_ns=lo, end_ns=hi)
         seen: set[int] = set()
         for _, m in msgs.get(names.EE_POSE, []):
             s = _ns(m.header.stamp)
@@ -347,13 +372,95 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("bag", help="rosbag2 directory (MCAP) written by the evaluate node")
     parser.add_argument("--png", default=None, help="top and side views (default: BAG/report.png)")
     parser.add_argument("--episodes", action="store_true", help="also print one JSON line per episode")
+    parser.add_argument(
+        "--html",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="OUT.html",
+        help="also write one self-contained HTML page of the bag: summary, policy, episodes, "
+        "figure, camera videos (default file: BAG/report.html)",
+    )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="with --html: video frames per second (default: the camera's rate from the frames' "
+        f"stamps, {MIN_FPS:g} to {MAX_FPS:g})",
+    )
+    parser.add_argument(
+        "--frame-every",
+        type=int,
+        default=1,
+        help="with --html: keep every N-th camera frame (default: 1, every frame)",
+    )
+    parser.add_argument(
+        "--video-width",
+        type=int,
+        default=VIDEO_WIDTH,
+        help=f"with --html: wider frames are shrunk to this many pixels (default: {VIDEO_WIDTH})",
+    )
+    parser.add_argument(
+        "--video-format",
+        choices=("mp4", "webm"),
+        default="mp4",
+        help="with --html: H.264 in MP4 or VP9 in WebM (default: mp4)",
+    )
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split()) or type(e).__name__
+    return text.rstrip(".")
+
+
+def _check(args: argparse.Namespace) -> None:
+    prog = "lgr2 bag-report"
+    if args.fps is not None and not args.fps > 0:
+        raise SystemExit(f"{prog}: --fps must be above 0, got {args.fps:g}")
+    if args.frame_every < 1:
+        raise SystemExit(f"{prog}: --frame-every must be at least 1, got {args.frame_every}")
+    if args.video_width < 16:
+        raise SystemExit(f"{prog}: --video-width must be at least 16 pixels, got {args.video_width}")
+    bag = Path(args.bag)
+    if not bag.exists():
+        raise SystemExit(f"{prog}: bag {args.bag} does not exist")
+    if bag.is_dir() and not (bag / "metadata.yaml").is_file():
+        raise SystemExit(f"{prog}: {args.bag} is not a rosbag2 bag (no metadata.yaml)")
 
 
 def run(args: argparse.Namespace) -> int:
-    contents = read_bag(args.bag)
-    png = plot(contents, args.png or Path(args.bag) / "report.png")
+    _check(args)
+    try:
+        contents = read_bag(args.bag)
+    except Exception as e:  # rosbags' reader and MCAP errors have no common base beyond this
+        raise SystemExit(
+            f"lgr2 bag-report: {args.bag} cannot be read as a rosbag2 bag ({_one_line(e)})"
+        ) from None
+    bag = Path(args.bag)
+    folder = bag if bag.is_dir() else bag.parent  # a bag may be named by its .mcap file too
+    png = plot(contents, args.png or folder / "report.png")
+    extra: dict[str, str] = {"png": str(png)}
+    if args.html is not None:
+        try:
+            videos = episode_videos(
+                args.bag,
+                contents,
+                fps=args.fps,
+                every=args.frame_every,
+                width=args.video_width,
+                fmt=args.video_format,
+            )
+        except Exception as e:  # a corrupt image message or chunk
+            raise SystemExit(
+                f"lgr2 bag-report: the camera frames of {args.bag} cannot be read ({_one_line(e)})"
+            ) from None
+        out = Path(args.html) if args.html else folder / "report.html"
+        text = build_page(contents, args.bag, png.read_bytes(), videos)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text, encoding="utf-8")
+        extra["html"] = str(out)
     if args.episodes:
         for ep in contents.episodes:
             print(json.dumps({"episode": ep.index, **round_episode(ep.metrics)}))
-    print(json.dumps({**contents.summary, "png": str(png)}))
+    print(json.dumps({**contents.summary, **extra}))
     return 0
