@@ -1,19 +1,27 @@
-"""SAC+HER training speed: ours vs stable-baselines3 side by side, update FLOP rate, ablation.
+"""SAC+HER training speed: ours vs stable-baselines3 and SBX side by side, update FLOP rate, ablation.
 
-Both learners train on the same task with 3x256 networks, batch 256 and one gradient
-update per environment step (UTD 1), in one process with the same thread setting. Timed
-blocks alternate (ours, SB3, ours, ...) so machine load shared with other work hits both
-alike; the figures are medians over blocks. The update micro-benchmark times one update
-per configuration on real replay batches (again alternating, medians) and divides the
-analytic FLOP count of an update (``sac.update_flops``) by the time.
+All learners train on the same task with 3x256 networks, batch 256 and one gradient update
+per environment step (UTD 1), in one process. SBX is SB3's SAC in JAX (``sbx.SAC`` with SB3's
+``HerReplayBuffer``); it is optional (``pip install lgr2_ros[sbx]``) and its JIT compile runs in
+an untimed warm-up. Timed blocks alternate (ours, SB3, SBX, ours, ...) so machine load shared
+with other work hits all alike; the figures are medians over blocks. Each learner is timed
+twice per round: at its default threading (ours: the cpu preset's threads; SB3 both at ours'
+thread count and at torch's default; SBX: XLA's default pool) and at one core (torch at one
+thread and every thread of the process pinned to one CPU, the only limit XLA obeys: it ignores
+its intra-op thread flags). Each block reports its process CPU time per wall time, which shows
+the one-core limit held (<= 1). The update micro-benchmark times one update per configuration
+on real replay batches (again alternating, medians) and divides the analytic FLOP count of an
+update (``sac.update_flops``) by the time.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import platform
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import gymnasium as gym
@@ -32,6 +40,7 @@ from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.rl.core.sac import SACAgent, update_flops
 
 HIDDEN, LAYERS, BATCH = 256, 3, 256
+SBX_HINT = "pip install lgr2_ros[sbx]"  # setup.py's extras_require["sbx"]: sbx-rl 0.28 on jax 0.4.38
 
 # Each step adds one optimisation to the previous row; the shipped cpu preset is the last row where
 # the CPU has bf16 units and the one before it elsewhere (``bf16: auto``).
@@ -65,11 +74,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--updates", type=at_least(1), default=40, help="updates per micro-benchmark repetition"
     )
-    parser.add_argument("--no-sb3", action="store_true", help="skip stable-baselines3 (ours only)")
+    parser.add_argument("--no-sb3", action="store_true", help="skip stable-baselines3")
+    parser.add_argument("--no-sbx", action="store_true", help="skip SBX (SB3's SAC in JAX) even if installed")
     parser.add_argument(
         "--sb3-default-threads",
         action="store_true",
-        help="also time SB3 at torch's default thread count (as users run it)",
+        help="accepted for older scripts: SB3 at torch's default thread count is always timed now",
+    )
+    parser.add_argument(
+        "--no-one-core", action="store_true", help="skip the one-core blocks (each learner pinned to one CPU)"
+    )
+    parser.add_argument(
+        "--core", type=int, default=None, help="CPU for the one-core blocks (default: the first allowed)"
     )
     parser.add_argument("--no-ablation", action="store_true", help="skip the per-optimisation ablation")
     parser.add_argument("--compile", action="store_true", help="also time torch.compile of the fused losses")
@@ -100,25 +116,96 @@ def _ours_block(algo: SACHER, env, episodes: int, first_seed: int) -> tuple[floa
     return steps / (t2 - t0), steps / (c2 - c0), steps / (t2 - t1)
 
 
+def _timed(learn: Callable[[int], None], steps: int) -> tuple[float, float]:
+    """(steps/s wall, process CPU time per wall time) of ``learn(steps)``."""
+    t, c = time.perf_counter(), time.process_time()
+    learn(steps)
+    wall = time.perf_counter() - t
+    return steps / wall, (time.process_time() - c) / wall
+
+
+def _set_affinity(cpus: set[int]) -> None:
+    """Every thread of this process (XLA's pool included) onto ``cpus``; new threads inherit it."""
+    for tid in os.listdir("/proc/self/task"):
+        with contextlib.suppress(ProcessLookupError):  # a thread that ended meanwhile
+            os.sched_setaffinity(int(tid), cpus)
+
+
+@contextlib.contextmanager
+def _threading(torch_threads: int, cpu: int | None) -> Iterator[None]:
+    """torch at ``torch_threads`` and, with ``cpu``, the whole process pinned to that CPU, restored after."""
+    before_threads, before_cpus = torch.get_num_threads(), os.sched_getaffinity(0)
+    torch.set_num_threads(torch_threads)
+    if cpu is not None:
+        _set_affinity({cpu})
+    try:
+        yield
+    finally:
+        if cpu is not None:
+            _set_affinity(before_cpus)
+        torch.set_num_threads(before_threads)
+
+
+def _sbx_status() -> tuple[object | None, str]:
+    """(the sbx module or None, what the JSON says about it)."""
+    try:
+        import sbx
+    except ImportError as e:
+        return None, f"not installed ({SBX_HINT}: {e})"
+    except Exception as e:  # a broken jax / tensorflow-probability pairing raises anything
+        return None, f"not usable ({SBX_HINT}: {type(e).__name__}: {e})"
+    import jax
+
+    version = getattr(sbx, "__version__", "?")
+    return sbx, f"sbx {version}, jax {jax.__version__}, backend {jax.default_backend()}"
+
+
+def _sb3_kwargs(env, seed: int) -> dict:
+    """SB3's and SBX's SAC settings: our nets, batch and UTD, HER future k = 4."""
+    from stable_baselines3 import HerReplayBuffer
+
+    return {
+        "replay_buffer_class": HerReplayBuffer,
+        "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        "policy_kwargs": {"net_arch": [HIDDEN] * LAYERS},
+        "batch_size": BATCH,
+        "train_freq": 1,
+        "gradient_steps": 1,
+        "learning_starts": 2 * horizon(env),
+        "buffer_size": 200_000,
+        "seed": seed,
+        "verbose": 0,
+    }
+
+
+def _make_sbx(sbx, task: str, seed: int):
+    env = make_env(task)
+    return sbx.SAC("MultiInputPolicy", env, **_sb3_kwargs(env, seed))
+
+
+def _cpu_model() -> dict:
+    """The CPU's model name and whether it has AVX-512 / AMX (from /proc/cpuinfo, Linux)."""
+    model, flags = platform.processor() or platform.machine(), set()
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name":
+                model = value.strip()
+            elif key.strip() == "flags":
+                flags = set(value.split())
+                break
+    return {
+        "cpu_model": model,
+        "cpu_avx512": sorted(f for f in flags if f.startswith("avx512")),
+        "cpu_amx": sorted(f for f in flags if f.startswith("amx")),
+    }
+
+
 def _make_sb3(task: str, seed: int):
-    from stable_baselines3 import SAC, HerReplayBuffer
+    from stable_baselines3 import SAC
 
     env = make_env(task)
-    return SAC(
-        "MultiInputPolicy",
-        env,
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-        policy_kwargs={"net_arch": [HIDDEN] * LAYERS},
-        batch_size=BATCH,
-        train_freq=1,
-        gradient_steps=1,
-        learning_starts=2 * horizon(env),
-        buffer_size=200_000,
-        device="cpu",
-        seed=seed,
-        verbose=0,
-    )
+    return SAC("MultiInputPolicy", env, device="cpu", **_sb3_kwargs(env, seed))
 
 
 def _default_threads() -> int:
@@ -193,27 +280,55 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_sb3:
         sb3 = _make_sb3(args.task, seed=0)
         sb3.learn(3 * horizon(env))  # learning_starts + first updates; not timed
+    sbx_mod, sbx_note = (None, "skipped (--no-sbx)") if args.no_sbx else _sbx_status()
+    sbx_model = None
+    if sbx_mod is not None:
+        sbx_model = _make_sbx(sbx_mod, args.task, seed=0)
+        sbx_model.learn(3 * horizon(env))  # warm-up: JIT compile of the update and the actor; not timed
     default_threads = _default_threads()
-    ours_rates, ours_cpu_rates, ours_update_rates, sb3_rates, sb3_cpu_rates, sb3_default_rates = (
-        [] for _ in range(6)
-    )
-    for r in range(args.rounds):
-        rate, cpu_rate, upd = _ours_block(ours, env, args.block_episodes, 20_000 + r * args.block_episodes)
-        ours_rates.append(rate)
-        ours_cpu_rates.append(cpu_rate)
-        ours_update_rates.append(upd)
-        if sb3 is not None:
-            steps = args.block_episodes * horizon(env)
-            t, c = time.perf_counter(), time.process_time()
-            sb3.learn(steps, reset_num_timesteps=False)
-            sb3_rates.append(steps / (time.perf_counter() - t))
-            sb3_cpu_rates.append(steps / (time.process_time() - c))
-            if args.sb3_default_threads:
-                torch.set_num_threads(default_threads)
-                t = time.perf_counter()
-                sb3.learn(steps, reset_num_timesteps=False)
-                sb3_default_rates.append(steps / (time.perf_counter() - t))
-                torch.set_num_threads(cfg.threads)
+    load: dict[str, list[float]] = {"before": [round(x, 2) for x in os.getloadavg()]}
+    allowed = sorted(os.sched_getaffinity(0))
+    core = None if args.no_one_core else (allowed[0] if args.core is None else args.core)
+    if core is not None and core not in allowed:
+        raise SystemExit(f"lgr2 bench sac: --core {core} is not among this process's CPUs {allowed}")
+    steps = args.block_episodes * horizon(env)
+    seeds = iter(range(20_000, 10**9, args.block_episodes))
+    ours_extra: dict[str, list[tuple[float, float]]] = {}  # block -> (steps/s of CPU time, updates/s)
+
+    def ours_block(name: str) -> tuple[float, float]:
+        rate, cpu_rate, upd = _ours_block(ours, env, args.block_episodes, next(seeds))
+        ours_extra.setdefault(name, []).append((cpu_rate, upd))
+        return rate, rate / cpu_rate
+
+    def sb3_like(model) -> Callable[[str], tuple[float, float]]:
+        return lambda name: _timed(lambda n: model.learn(n, reset_num_timesteps=False), steps)
+
+    # name -> (time one block, torch threads, CPU to pin to or None)
+    blocks: dict[str, tuple[Callable[[str], tuple[float, float]], int, int | None]] = {
+        "ours": (ours_block, cfg.threads, None)
+    }
+    if sb3 is not None:
+        blocks["sb3"] = (sb3_like(sb3), cfg.threads, None)
+        blocks["sb3_default"] = (sb3_like(sb3), default_threads, None)
+    if sbx_model is not None:
+        blocks["sbx"] = (sb3_like(sbx_model), default_threads, None)
+    if core is not None:
+        for name in [n for n in blocks if n != "sb3_default"]:
+            blocks[f"{name}_1core"] = (blocks[name][0], 1, core)
+    rates: dict[str, list[float]] = {name: [] for name in blocks}
+    cpu_per_wall: dict[str, list[float]] = {name: [] for name in blocks}
+    for _ in range(args.rounds):
+        for name, (block, threads, cpu) in blocks.items():
+            with _threading(threads, cpu):
+                rate, cpu_frac = block(name)
+            rates[name].append(rate)
+            cpu_per_wall[name].append(cpu_frac)
+    load["after"] = [round(x, 2) for x in os.getloadavg()]
+    ours_rates, sb3_rates = rates["ours"], rates.get("sb3", [])
+    ours_cpu_rates = [c for c, _ in ours_extra["ours"]]
+    ours_update_rates = [u for _, u in ours_extra["ours"]]
+    sb3_cpu_rates = [r / c for r, c in zip(sb3_rates, cpu_per_wall.get("sb3", []), strict=True)]
+    sb3_default_rates = rates.get("sb3_default", [])
 
     obs_dim, goal_dim, act_dim = ours.obs_dim, ours.goal_dim, ours.act_dim
     flops = update_flops(obs_dim, goal_dim, act_dim, HIDDEN, LAYERS, BATCH)
@@ -249,6 +364,39 @@ def run(args: argparse.Namespace) -> int:
     shipped = ablation[ship] if not args.no_ablation else ablation[0]
 
     ours_sps = float(np.median(ours_rates))
+
+    def med(name: str, of: dict[str, list[float]] = rates, digits: int = 1) -> float | None:
+        return round(float(np.median(of[name])), digits) if of.get(name) else None
+
+    def ratio(a: str, b: str) -> float | None:
+        if not (rates.get(a) and rates.get(b)):
+            return None
+        return round(float(np.median(rates[a]) / np.median(rates[b])), 2)
+
+    comparison = {
+        "sbx": sbx_note,
+        "sbx_steps_per_s": med("sbx"),
+        "sbx_steps_per_s_blocks": [round(x, 1) for x in rates.get("sbx", [])],
+        "ratio_vs_sbx": ratio("ours", "sbx"),
+        # process CPU time per wall time of each block (median): > 1 means more than one core was busy
+        "ours_cpu_per_wall": med("ours", cpu_per_wall, 2),
+        "sb3_cpu_per_wall": med("sb3", cpu_per_wall, 2),
+        "sb3_default_threads_cpu_per_wall": med("sb3_default", cpu_per_wall, 2),
+        "sbx_cpu_per_wall": med("sbx", cpu_per_wall, 2),
+        "one_core": core,  # the CPU the *_1core blocks were pinned to (torch at 1 thread)
+        **{
+            key: value
+            for name in ("ours", "sb3", "sbx")
+            for key, value in (
+                (f"{name}_steps_per_s_1core", med(f"{name}_1core")),
+                (f"{name}_steps_per_s_1core_blocks", [round(x, 1) for x in rates.get(f"{name}_1core", [])]),
+                (f"{name}_cpu_per_wall_1core", med(f"{name}_1core", cpu_per_wall, 2)),
+            )
+        },
+        "ratio_vs_sb3_1core": ratio("ours_1core", "sb3_1core"),
+        "ratio_vs_sbx_1core": ratio("ours_1core", "sbx_1core"),
+        "ratio_vs_sb3_default_threads": ratio("ours", "sb3_default"),
+    }
     result = {
         "task": args.task,
         "env_id": env.spec.id if env.spec else args.task,
@@ -274,6 +422,7 @@ def run(args: argparse.Namespace) -> int:
         "sb3_default_threads_steps_per_s": round(float(np.median(sb3_default_rates)), 1)
         if sb3_default_rates
         else None,
+        **comparison,
         "updates_per_s": shipped["updates_per_s"],
         "updates_per_s_in_training": round(float(np.median(ours_update_rates)), 1),
         "update_gflop": round(flops / 1e9, 3),
@@ -282,10 +431,12 @@ def run(args: argparse.Namespace) -> int:
         "critic_fusion": _critic_fusion(obs_dim + goal_dim + act_dim),
         "torch": torch.__version__,
         "cpu": platform.processor() or platform.machine(),
+        **_cpu_model(),
+        "load_average": load,  # os.getloadavg() (1, 5, 15 min) before and after the timed blocks
         "cpu_bf16_units": bf16_hardware(),  # whether the cpu preset's bf16 "auto" is on here
         "malloc_tuned": malloc_tuned,  # allocator.py; LGR2_MALLOC_TUNE=0 measures without it
         "note": "medians of alternating blocks in one process; the machine is shared, so absolute "
-        "numbers are noisy but ours and SB3 see the same load",
+        "numbers are noisy but ours, SB3 and SBX see the same load",
     }
     print(dumps(result))
     if args.out:
