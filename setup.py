@@ -29,9 +29,27 @@ setup(
         *tree("prompts"),
         *tree("policies"),
         *tree("launch"),
+        *tree("config"),
         *tree(f"{PACKAGE}/envs/assets"),
     ],
     install_requires=["numpy", "gymnasium", "mujoco"],
+    # `lgr2 bench sac`'s optional JAX learner; jax >= 0.5 breaks tensorflow-probability 0.25
+    extras_require={
+        "sbx": [
+            "sbx-rl==0.28",
+            "jax==0.4.38",
+            "jaxlib==0.4.38",
+            "flax==0.10.2",
+            "optax==0.2.4",
+            "chex==0.1.88",
+            "tensorflow-probability==0.25",
+            "dm-tree",
+            "ml_dtypes",
+            "opt_einsum",
+            "toolz",
+            "six",
+        ]
+    },
     python_requires=">=3.10",
     zip_safe=True,
     maintainer="lgr2_ros developers",

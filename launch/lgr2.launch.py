@@ -5,7 +5,9 @@ is not available from the PyPI wheels). Hardware: pass ``sim:=false`` and run th
 and realsense2_camera instead of sim_bridge; they must speak the topic contract of docs/ros.md.
 The arguments, their defaults and every node's parameters (the lockstep rule included) come
 from lgr2_ros.graph.defaults, as bringup's do; ``evaluate:=N`` runs N episodes (recorded to
-``bag:=DIR`` when given) and shuts the launch down when they are done.
+``bag:=DIR`` when given) and shuts the launch down when they are done. Every node gets the
+shipped parameter files (share/lgr2_ros/config/lgr2.yaml, then <task>.yaml) and the launch
+arguments' values over them, as ``lgr2 bringup`` does.
 """
 
 from __future__ import annotations
@@ -23,12 +25,14 @@ except ImportError as exc:  # this file is only meaningful under ros2 launch
     ) from exc
 
 from lgr2_ros.graph.defaults import choices_from_strings, graph_params, launch_arguments
+from lgr2_ros.graph.params_files import shipped_files
 
 ARGS = launch_arguments()
 
 
 def _nodes(context: LaunchContext) -> list[Node]:
     choices = choices_from_strings({k: LaunchConfiguration(k).perform(context) for k in ARGS})
+    files = [str(f) for f in shipped_files(choices.task)]
     actions = []
     for node, params in graph_params(choices).items():
         extra = {}
@@ -39,7 +43,7 @@ def _nodes(context: LaunchContext) -> list[Node]:
                 package="lgr2_ros",
                 executable=node,
                 # an empty string is no parameter value for launch_ros; the node's default is empty
-                parameters=[{k: v for k, v in params.items() if v != ""}],
+                parameters=[*files, {k: v for k, v in params.items() if v != ""}],
                 **extra,
             )
         )

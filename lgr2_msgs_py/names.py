@@ -29,6 +29,10 @@ DEPTH_IMAGE = "/camera/camera/aligned_depth_to_color/image_raw"
 CAMERA_INFO = "/camera/camera/color/camera_info"
 CLOCK = "/clock"
 
+# The longest instruction the language node translates, in bytes of UTF-8; a longer one is
+# rejected with the reason on /lgr2/status.
+MAX_INSTRUCTION_BYTES = 4096
+
 # -- services ----------------------------------------------------------------------------
 RESET = "/lgr2/sim/reset"  # std_srvs/Trigger: reset with the bridge's `seed` parameter
 PAUSE = "/lgr2/sim/pause"  # std_srvs/SetBool: true pauses physics and state ticks

@@ -16,11 +16,16 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 from lgr2_ros.cli import bringup
+from lgr2_ros.graph import params_files
 from lgr2_ros.graph.defaults import (
     NODE_DEFAULTS,
+    PARAM_INFO,
+    TASKS,
     GraphChoices,
+    check_value,
     choices_from_strings,
     graph_params,
     launch_arguments,
@@ -39,6 +44,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def _bringup_params(*argv: str) -> dict[str, dict[str, Any]]:
     return graph_params(bringup.choices(_parser().parse_args(["--task", "pick_place", *argv])))
+
+
+def _shipped(task: str) -> list[str]:
+    return [str(f) for f in params_files.shipped_files(task)]
 
 
 # -- stand-ins for the launch API, recording what the launch file does -----------------------------
@@ -209,7 +218,7 @@ def test_the_launch_file_declares_every_graph_choice_with_bringups_defaults(monk
     assert declared["sim"] == "true" and declared["perception"] == "false"
     assert set(nodes) == {"sim_bridge", "language", "planner", "controller"}
     for node, params in _bringup_params().items():
-        assert nodes[node].kw["parameters"] == [params], node
+        assert nodes[node].kw["parameters"] == [*_shipped("pick_place"), params], node
         assert nodes[node].kw["package"] == "lgr2_ros"
 
 
@@ -220,9 +229,10 @@ def test_the_lockstep_rule_in_the_launch_file(
     monkeypatch, mode: str, watchdog: float, subgoal_sync: str
 ) -> None:
     _, nodes = _launch(monkeypatch, mode=mode, seed="7", rt_priority="20")
-    (ctl,) = nodes["controller"].kw["parameters"]
+    (*files, ctl) = nodes["controller"].kw["parameters"]
+    assert files == _shipped("pick_place")
     assert (ctl["watchdog_timeout"], ctl["subgoal_sync"]) == (watchdog, subgoal_sync)
-    (bridge,) = nodes["sim_bridge"].kw["parameters"]
+    (*_, bridge) = nodes["sim_bridge"].kw["parameters"]
     assert (bridge["mode"], bridge["seed"], bridge["rt_priority"]) == (mode, 7, 20)
     assert ctl == _bringup_params("--mode", mode, "--seed", "7", "--rt-priority", "20")["controller"]
 
@@ -230,13 +240,17 @@ def test_the_lockstep_rule_in_the_launch_file(
 def test_hardware_and_evaluation_through_the_launch_file(monkeypatch) -> None:
     _, nodes = _launch(monkeypatch, sim="false", perception="true", poses="perceived")
     assert set(nodes) == {"perception", "language", "planner", "controller"}  # the arm driver's place
-    assert nodes["controller"].kw["parameters"][0]["use_sim_time"] is False
-    assert nodes["perception"].kw["parameters"] == [{"task": "pick_place", "use_sim_time": False}]
+    assert nodes["controller"].kw["parameters"][-1]["use_sim_time"] is False
+    assert nodes["perception"].kw["parameters"] == [
+        *_shipped("pick_place"),
+        {"task": "pick_place", "use_sim_time": False},
+    ]
     _, nodes = _launch(monkeypatch, evaluate="2")
-    assert nodes["sim_bridge"].kw["parameters"][0]["start_paused"] is True
+    assert nodes["sim_bridge"].kw["parameters"][-1]["start_paused"] is True
     ev = nodes["evaluate"].kw
     assert ev["parameters"] == [
-        {"task": "pick_place", "episodes": 2, "seed": 0, "use_sim_time": True}
+        *_shipped("pick_place"),
+        {"task": "pick_place", "episodes": 2, "seed": 0, "use_sim_time": True},
     ]  # no ""
     assert type(ev["on_exit"][0]).__name__ == "Shutdown"
 
@@ -263,3 +277,82 @@ def test_the_table_imports_neither_rclpy_nor_torch() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "[]"
+
+
+# -- descriptors and the shipped parameter files ---------------------------------------------------
+def test_every_parameter_is_described_and_its_default_is_valid() -> None:
+    for node, row in NODE_DEFAULTS.items():
+        assert set(PARAM_INFO[node]) == set(row), node
+        for name, value in row.items():
+            info = PARAM_INFO[node][name]
+            assert info.description, (node, name)
+            assert check_value(node, name, value) is None, (node, name)
+            if type(value) in (int, float) and name not in ("extrinsics",):
+                assert info.lo is not None and info.lo <= value <= info.hi, (node, name)
+    # what a change needs a restart for is read-only; the live limits are not
+    assert all(PARAM_INFO[n]["task"].read_only for n in NODE_DEFAULTS)
+    assert PARAM_INFO["sim_bridge"]["mode"].read_only and PARAM_INFO["controller"]["policy"].read_only
+    assert not any(
+        PARAM_INFO["controller"][k].read_only for k in ("max_speed", "max_accel", "watchdog_timeout")
+    )
+    assert not PARAM_INFO["sim_bridge"]["seed"].read_only  # the evaluator and the gym adapter set it
+
+
+def test_the_shipped_parameter_files_hold_declared_names_with_valid_values() -> None:
+    d = params_files.config_dir()
+    shipped = sorted(d.glob("*.yaml"))
+    assert {p.name for p in shipped} == {"lgr2.yaml", *(f"{t}.yaml" for t in TASKS)}
+    for path in shipped:
+        doc = yaml.safe_load(path.read_text())
+        for key, body in doc.items():
+            assert set(body) == {"ros__parameters"}, (path.name, key)
+            node = key.lstrip("/")
+            for target in NODE_DEFAULTS if node == "**" else [node]:
+                for name, value in body["ros__parameters"].items():
+                    assert check_value(target, name, value) is None, (
+                        path.name,
+                        check_value(target, name, value),
+                    )
+    common = params_files.read(d / "lgr2.yaml")
+    for node, values in common.items():  # the common file holds the nodes' own defaults
+        assert values == {k: NODE_DEFAULTS[node][k] for k in values}, node
+    for task in TASKS:
+        merged = params_files.load(params_files.shipped_files(task))
+        assert {node: merged[node]["task"] for node in NODE_DEFAULTS} == dict.fromkeys(NODE_DEFAULTS, task)
+
+
+@pytest.mark.parametrize(
+    ("text", "why"),
+    [
+        ("controller:\n  ros__parameters:\n    max_sped: 1.0\n", "controller has no parameter 'max_sped'"),
+        ("controller:\n  ros__parameters:\n    max_speed: 1\n", "is not of type float"),
+        ("controller:\n  ros__parameters:\n    max_speed: 50.0\n", "out of range"),
+        ("sim_bridge:\n  ros__parameters:\n    mode: fast\n", "is not one of realtime, lockstep"),
+        ("arm:\n  ros__parameters:\n    x: 1\n", "unknown node 'arm'"),
+        ("/**:\n  ros__parameters:\n    k: 3\n", "has no parameter 'k'"),
+    ],
+)
+def test_a_bad_parameter_file_is_refused_with_the_reason(tmp_path, text: str, why: str) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    with pytest.raises(ValueError, match=why):
+        params_files.read(bad)
+    with pytest.raises(SystemExit, match=why):
+        bringup.check(_parser().parse_args(["--task", "pick_place", "--params-file", str(bad)]))
+
+
+def test_bringup_starts_the_nodes_with_the_files_under_its_options(tmp_path) -> None:
+    nodes = bringup.node_params(_parser().parse_args(["--task", "maze", "--mode", "lockstep"]))
+    assert nodes["controller"]["max_speed"] == 1.0 and nodes["controller"]["task"] == "maze"
+    assert nodes["controller"]["watchdog_timeout"] == 0.0  # the lockstep rule is the options'
+    assert nodes["sim_bridge"]["cmd_timeout"] == 0.1 and list(nodes) == list(_bringup_params())
+    mine = tmp_path / "mine.yaml"
+    mine.write_text(
+        "controller:\n  ros__parameters:\n    max_speed: 0.4\n    task: bin\n"
+        "/**:\n  ros__parameters:\n    use_sim_time: false\n"
+    )
+    args = _parser().parse_args(["--task", "pick_place", "--params-file", str(mine)])
+    ctl = bringup.node_params(args)["controller"]
+    assert ctl["max_speed"] == 0.4  # the file's
+    assert ctl["task"] == "pick_place" and ctl["use_sim_time"] is True  # the options win
+    assert "max_accel" not in ctl  # only the given file: the node's own default

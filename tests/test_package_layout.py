@@ -94,3 +94,9 @@ def test_package_xml_is_format_3_ament_python() -> None:
         "diagnostic_msgs",
         "python3-numpy",
     } <= deps
+
+
+def test_parameter_files_are_installed(install_prefix: Path) -> None:
+    config = install_prefix / "share" / "lgr2_ros" / "config"
+    assert {"lgr2.yaml", "pick_place.yaml", "maze.yaml", "bin.yaml"} <= {p.name for p in config.iterdir()}
+    assert (config / "lgr2.yaml").read_text() == (ROOT / "config" / "lgr2.yaml").read_text()

@@ -243,6 +243,9 @@ def test_bench_ros_prints_ticks_and_latency_percentiles() -> None:
     assert d["latency_ms_p50"] < 40
     assert d["latency_samples"] >= 25 and d["latency_rt_priority"] == 0
     assert d["gym_through_ros_steps_per_s"] > 0
+    # the floor under the graph, measured in the same run: a bare rclpy round trip
+    assert 0 < d["pingpong_ms_p50"] <= d["pingpong_ms_p99"] and d["pingpong_samples"] >= 25
+    assert d["latency_p50_over_pingpong"] > 0 and d["lockstep_tick_over_pingpong_p50"] > 0
 
 
 def test_watchdog_stops_motion_within_its_timeout(probe, procs) -> None:
@@ -488,3 +491,132 @@ def test_gym_adapter_through_the_graph_matches_the_in_process_env(procs) -> None
     finally:
         ros_env.close()
         local.close()
+
+
+# -- parameters over DDS: the standard services on every node, descriptors, live limits ------------
+def _call(probe, srv_type, service: str, request, timeout: float = 20.0):
+    client = probe.node.create_client(srv_type, service)
+    try:
+        assert client.wait_for_service(timeout_sec=timeout), f"no {service}"
+        future = client.call_async(request)
+        wait_for(future.done, timeout, service)
+        return future.result()
+    finally:
+        probe.node.destroy_client(client)
+
+
+def _get(probe, node: str, name: str):
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    (value,) = _call(
+        probe, GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=[name])
+    ).values
+    return parameter_value_to_python(value)
+
+
+def _set(probe, node: str, name: str, value):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    (result,) = _call(probe, SetParameters, f"/{node}/set_parameters", req).results
+    return result
+
+
+def test_every_node_serves_its_described_parameters(probe, procs) -> None:
+    from rcl_interfaces.srv import DescribeParameters, ListParameters
+
+    from lgr2_ros.graph.defaults import NODE_DEFAULTS, PARAM_INFO
+
+    procs.node("sim_bridge", task="pick_place", mode="realtime", start_paused=True)
+    for node in ("perception", "language", "planner", "controller"):
+        procs.node(node, task="pick_place", use_sim_time=True)
+    procs.node("evaluate", task="pick_place", episodes=1000, graph_timeout=120.0, use_sim_time=True)
+    for node, row in NODE_DEFAULTS.items():
+        listed = _call(
+            probe, ListParameters, f"/{node}/list_parameters", ListParameters.Request(), timeout=60
+        ).result.names
+        assert set(row) <= set(listed), node
+        assert _get(probe, node, "task") == "pick_place"
+        described = _call(
+            probe,
+            DescribeParameters,
+            f"/{node}/describe_parameters",
+            DescribeParameters.Request(names=list(row)),
+        ).descriptors
+        for d in described:
+            info = PARAM_INFO[node][d.name]
+            assert d.description == info.description and d.read_only == info.read_only, (node, d.name)
+        refused = _set(probe, node, "task", "maze")  # needs a restart: read-only
+        assert not refused.successful and "read-only" in refused.reason
+        assert _get(probe, node, "task") == "pick_place"
+    # a live parameter is set; one out of its range is refused with the reason, the old value kept
+    for node, name, good, bad in (
+        ("sim_bridge", "cmd_timeout", 0.2, 99.0),
+        ("perception", "report_every", 5, 0),
+        ("controller", "max_accel", 10.0, -1.0),
+    ):
+        assert _set(probe, node, name, good).successful, (node, name)
+        assert _get(probe, node, name) == good
+        refused = _set(probe, node, name, bad)
+        assert not refused.successful and "out of range" in refused.reason, refused.reason
+        assert _get(probe, node, name) == good
+        wrong_type = _set(probe, node, name, "fast")
+        assert not wrong_type.successful and "type" in wrong_type.reason
+
+
+def test_a_live_max_speed_is_obeyed_at_the_next_tick(tmp_path, probe, procs) -> None:
+    _adversarial_policy(tmp_path / "policy")
+    probe.listen(names.GRIPPER_CMD, convert.JointState)
+    probe.clear(names.GRIPPER_CMD)
+    procs.node("controller", task="pick_place", policy=str(tmp_path / "policy"), watchdog_timeout=0.0)
+    pubs = _state_pubs(probe)
+    wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 30, "all four inputs")
+    rng = np.random.default_rng(2)
+
+    def tick(i: int) -> float:
+        stamp = 2_000_000_000 + i * 40_000_000
+        state = [rng.uniform([1.05, 0.4, 0.42], [1.55, 1.1, hi]) for hi in (0.66, 0.45, 0.66)]
+        for _ in range(10):  # a tick lost to discovery is sent again (the same answer comes back)
+            _publish_tick(pubs, stamp, *state)
+            try:
+                cmd = wait_for(
+                    lambda: [c for _, c in _commands(probe) if c.stamp_ns == stamp], 2, f"tick {i}"
+                )[0]
+            except AssertionError:
+                continue
+            return float(np.linalg.norm(cmd.action[:3])) * 0.05 / 0.04
+        raise AssertionError(f"no command for tick {i}")
+
+    fast = [tick(i) for i in range(10)]
+    assert max(fast) > 0.9  # the default 1.0 m/s clamp is engaged
+    assert _set(probe, "controller", "max_speed", 0.2).successful
+    slow = [tick(i) for i in range(10, 20)]
+    assert max(slow) <= 0.2 + 1e-9 and slow[0] <= 0.2 + 1e-9  # from the first tick after the set on
+    assert max(slow) > 0.18
+    refused = _set(probe, "controller", "max_speed", 50.0)
+    assert not refused.successful and "out of range" in refused.reason
+    assert _get(probe, "controller", "max_speed") == 0.2
+    assert max(tick(i) for i in range(20, 25)) <= 0.2 + 1e-9
+
+
+def test_an_instruction_over_the_size_limit_is_rejected_with_the_reason(probe, procs) -> None:
+    from std_msgs.msg import String
+
+    probe.listen(names.STATUS, convert.DiagnosticArray)
+    probe.listen(names.REWARD_PARAMS, String)
+    probe.clear(names.STATUS)
+    probe.clear(names.REWARD_PARAMS)
+    procs.node("language", task="pick_place")
+    pub = probe.publisher(names.INSTRUCTION, String)
+    wait_for(lambda: pub.get_subscription_count() >= 1, 30, "the language node")
+    pub.publish(String(data="pick up the block and hold it at x 1.35, y 0.80, z 0.55 " + "x" * 1_000_000))
+    rejected = wait_for(lambda: statuses(probe, "language", "rejected"), 20, "the rejection")
+    assert f"the limit is {names.MAX_INSTRUCTION_BYTES}" in rejected[0].message
+    assert rejected[0].values["reason"] == "InstructionTooLong"
+    assert len(rejected[0].values["instruction"]) < 100  # not echoed in full
+    # nothing translated (a latched message of an earlier test's language node may still arrive)
+    assert all(len(json.loads(m.data)["instruction"]) < 4096 for _, m in probe.messages(names.REWARD_PARAMS))
+    pub.publish(String(data="pick up the block and hold it at x 1.35, y 0.80, z 0.55"))
+    wait_for(lambda: statuses(probe, "language", "accepted"), 20, "a short instruction accepted")

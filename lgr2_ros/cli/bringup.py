@@ -6,7 +6,10 @@ sends SIGINT to every child, waits, and kills what is still alive after ``--grac
 With ``--evaluate N --bag DIR`` it also runs the evaluate node, prints its one-line JSON
 summary (with ``success_rate``), draws DIR/report.png (``lgr2 bag-report``) and shuts the
 graph down when the episodes are done. The option defaults and the nodes' parameters come
-from lgr2_ros.graph.defaults, as launch/lgr2.launch.py's do.
+from lgr2_ros.graph.defaults, as launch/lgr2.launch.py's do. Each node's parameters start
+from the parameter files (``--params-file FILE``, repeatable, a later one winning; default
+the shipped config/lgr2.yaml and config/<task>.yaml, as the launch file reads them); the
+options' values override them.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from lgr2_ros.cli import at_least
+from lgr2_ros.graph import params_files
 from lgr2_ros.graph.defaults import MODES, PERCEPTION_CAMERA_RATE_HZ, POSES, TASKS, GraphChoices, graph_params
 from lgr2_ros.graph.supervisor import Graph
 
@@ -94,10 +98,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--bag", default=d.bag, help="with --evaluate: the bag directory to record (default: no bag)"
     )
+    parser.add_argument(
+        "--params-file",
+        dest="params_files",
+        action="append",
+        default=None,
+        metavar="FILE",
+        help="a ros2 parameter file (<node>: ros__parameters: ...) for the nodes; repeatable, a later "
+        "one wins; the options override it (default: the shipped config/lgr2.yaml and config/TASK.yaml)",
+    )
     parser.add_argument("--log-dir", default=None, help="one log file per node (default: stderr)")
     parser.add_argument(
         "--grace", type=at_least(0, float), default=5.0, help="seconds between SIGINT and SIGKILL"
     )
+
+
+def file_params(args: argparse.Namespace) -> dict[str, dict[str, object]]:
+    """Each node's parameters from ``--params-file`` (or the shipped files); SystemExit if invalid."""
+    try:
+        files = getattr(args, "params_files", None) or params_files.shipped_files(args.task)
+        return params_files.load(files)
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(f"lgr2 bringup: {e}") from None
+
+
+def node_params(args: argparse.Namespace) -> dict[str, dict[str, object]]:
+    """What each node is started with: the parameter files' values, then the options'."""
+    return params_files.with_files(file_params(args), graph_params(choices(args)))
 
 
 def check(args: argparse.Namespace) -> None:
@@ -106,6 +133,7 @@ def check(args: argparse.Namespace) -> None:
         raise SystemExit(f"lgr2 bringup: --rt-priority must be 0-99, got {args.rt_priority}")
     if args.bag and not args.evaluate:
         raise SystemExit("lgr2 bringup: --bag records the evaluate node's episodes; give --evaluate N too")
+    file_params(args)
     if args.bag and Path(args.bag).exists():
         raise SystemExit(f"lgr2 bringup: {args.bag} exists; the bag writer never overwrites")
     if args.policy != "expert":
@@ -129,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     code = 0
     try:
-        nodes = graph_params(choices(args))
+        nodes = node_params(args)
         evaluate = nodes.pop("evaluate", None)
         for node, params in nodes.items():
             graph.start(node, params)

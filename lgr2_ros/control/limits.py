@@ -9,7 +9,7 @@ acceleration limited: stopping at once is the safe reaction.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -40,6 +40,15 @@ class CommandLimiter:
     def reset(self) -> None:
         self.velocity = np.zeros(3)
         self.grip = 1.0  # open, as every episode starts: a stop before any command must not close it
+
+    def configure(self, **changes: float) -> LimitConfig:
+        """New limits (``max_speed=...``, ``max_accel=...``) for the next command on.
+
+        Raises ValueError, the limits unchanged, for a value LimitConfig refuses.
+        """
+        config = replace(self.config, **{k: float(v) for k, v in changes.items()})
+        self.config = config  # one assignment: a command being limited sees the old or the new
+        return config
 
     def velocity_of(self, action: np.ndarray) -> np.ndarray:
         c = self.config
@@ -72,6 +81,10 @@ class CommandLimiter:
         if float(np.linalg.norm(dv)) > max_dv * (1 + 1e-9):
             v = self.velocity + dv * (max_dv / float(np.linalg.norm(dv)))
             reasons.append("accel")
+            speed = float(np.linalg.norm(v))
+            if speed > c.max_speed * (1 + 1e-9):  # slowing down from above a lowered limit
+                v *= c.max_speed / speed
+                reasons.append("speed")
         self.velocity = v
         self.grip = float(a[3])
         return np.array([*(v * c.dt / c.action_scale), self.grip]), reasons
@@ -105,6 +118,10 @@ class Watchdog:
     def __init__(self, timeouts: dict[str, float]) -> None:
         self.timeouts = dict(timeouts)
         self._seen: dict[str, float] = {}
+
+    def set_timeout(self, timeout: float) -> None:
+        """The same ``timeout`` for every input from now on (<= 0 disables the watchdog)."""
+        self.timeouts = dict.fromkeys(self.timeouts, float(timeout))
 
     def feed(self, name: str, now: float) -> None:
         self._seen[name] = now

@@ -71,6 +71,153 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
     },
 }
 
+
+@dataclass(frozen=True)
+class ParamInfo:
+    """What ``ros2 param describe`` shows of a parameter: its descriptor, as pure data.
+
+    ``lo``/``hi``: the inclusive range of an integer or floating-point parameter (None: no
+    range). ``read_only``: the node reads it once at start-up, so a change needs a restart and
+    a set is refused. ``choices``: the text values the node accepts (its additional constraints).
+    """
+
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    read_only: bool = True
+    choices: tuple[str, ...] = ()
+
+
+_INT_MAX = 2**63 - 2  # int64, less one: each reset sets the seed + 1
+_TASK = ParamInfo("the task: " + ", ".join(t.name for t in TASK_SPECS.values()), choices=tuple(TASK_SPECS))
+_POLICY = ParamInfo("'expert' (the scripted experts) or an exported policy folder for the task")
+_POSES_INFO = ParamInfo(
+    "where the object poses come from: the simulator's ground truth or the perception node",
+    choices=("ground_truth", "perceived"),
+)
+_RT = ParamInfo("SCHED_FIFO priority of every thread of the process (0: normal scheduling)", 0, 99)
+
+# One ParamInfo per entry of NODE_DEFAULTS (tests/test_graph_defaults.py checks they match).
+PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
+    "sim_bridge": {
+        "task": _TASK,
+        "seed": ParamInfo(
+            "the seed of the next reset (/lgr2/sim/reset); each reset sets it to its seed + 1",
+            0,
+            _INT_MAX,
+            read_only=False,
+        ),
+        "mode": ParamInfo(
+            "realtime: a wall timer steps at rate_hz; lockstep: one step per command answering the tick",
+            choices=("realtime", "lockstep"),
+        ),
+        "rate_hz": ParamInfo("realtime: state ticks per second (wall clock)", 1.0, 1000.0),
+        "camera_rate_hz": ParamInfo("camera frames per second (0: no images)", 0.0, 100.0),
+        "width": ParamInfo("camera image width in pixels", 1, 4096),
+        "height": ParamInfo("camera image height in pixels", 1, 4096),
+        "cmd_timeout": ParamInfo(
+            "realtime: seconds without a command before zero motion (gripper held)",
+            0.0,
+            10.0,
+            read_only=False,
+        ),
+        "lockstep_resend": ParamInfo("lockstep: seconds before an unanswered tick is sent again", 0.01, 60.0),
+        "start_paused": ParamInfo("start with physics and ticks paused (/lgr2/sim/pause resumes)"),
+        "stats_period": ParamInfo(
+            "seconds between 'stats' reports (tick rate, latency) on /lgr2/status", 0.05, 3600.0
+        ),
+        "rt_priority": _RT,
+    },
+    "perception": {
+        "task": _TASK,
+        "extrinsics": ParamInfo(
+            "optical frame in the world as [x, y, z, qx, qy, qz, qw]; [0.0]: from /lgr2/camera_pose"
+        ),
+        "min_pixels": ParamInfo("fewest segmented pixels that make a detection", 1, 10_000_000),
+        "measure_error": ParamInfo("in sim, report the error against the ground-truth poses"),
+        "report_every": ParamInfo(
+            "frames between error reports on /lgr2/status", 1, 1_000_000, read_only=False
+        ),
+    },
+    "language": {
+        "task": _TASK,
+        "backend": ParamInfo("translator backend: rules, openai, llama_cpp, ..."),
+    },
+    "planner": {
+        "task": _TASK,
+        "k": ParamInfo("ticks between new subgoals (0: the policy's own k, else the task's)", 0, 100_000),
+        "policy": _POLICY,
+        "poses": _POSES_INFO,
+    },
+    "controller": {
+        "task": _TASK,
+        "policy": _POLICY,
+        "poses": _POSES_INFO,
+        "max_speed": ParamInfo(
+            "speed limit of the commanded gripper velocity in m/s (live: the next tick obeys it)",
+            0.001,
+            10.0,
+            read_only=False,
+        ),
+        "max_accel": ParamInfo(
+            "limit of the change of commanded velocity in m/s^2 (live: the next tick obeys it)",
+            0.001,
+            1000.0,
+            read_only=False,
+        ),
+        "watchdog_timeout": ParamInfo(
+            "seconds without a fresh state or subgoal before zero motion (0: no watchdog; live)",
+            0.0,
+            10.0,
+            read_only=False,
+        ),
+        "rt_priority": _RT,
+        "watchdog_period": ParamInfo("seconds between watchdog checks (wall clock)", 0.001, 1.0),
+        "subgoal_sync": ParamInfo(
+            "stamp: wait for the subgoal of the tick's stamp (lockstep); latest: the newest subgoal",
+            choices=("latest", "stamp"),
+        ),
+        "use_fixed_velocity": ParamInfo("replace the observation's velocities by fixed_velocity"),
+        "fixed_velocity": ParamInfo(
+            "the velocity (m/s) the observation gets with use_fixed_velocity", -10.0, 10.0
+        ),
+    },
+    "evaluate": {
+        "task": _TASK,
+        "policy": ParamInfo("what planner and controller run, for the summary and the bag"),
+        "episodes": ParamInfo("episodes to run, then exit", 0, 1_000_000),
+        "seed": ParamInfo("the simulator's seed of episode 0 (episode i: seed + i)", 0, _INT_MAX),
+        "bag": ParamInfo("the bag directory to record (empty: no bag)"),
+        "summary": ParamInfo("where the summary JSON goes (empty: BAG/summary.json)"),
+        "max_ticks": ParamInfo("ticks an episode may take (0: k x n of the task)", 0, 100_000_000),
+        "graph_timeout": ParamInfo("seconds to wait for the graph to come up", 0.0, 86400.0),
+        "ack_timeout": ParamInfo("seconds to wait for the planner to take an instruction", 0.0, 86400.0),
+        "episode_timeout": ParamInfo("wall-clock seconds an episode may take", 0.0, 86400.0),
+        "record_images": ParamInfo("record the camera topics in the bag"),
+    },
+}
+
+
+def check_value(node: str, name: str, value: object) -> str | None:
+    """Why ``value`` cannot be ``node``'s parameter ``name`` (undeclared, wrong type, out of range),
+    or None when it can. The same rules rclpy applies to a declared parameter's descriptor."""
+    if name not in NODE_DEFAULTS.get(node, {}):
+        return f"{node} has no parameter {name!r}"
+    default, info = NODE_DEFAULTS[node][name], PARAM_INFO[node][name]
+    kind = type(default)
+    if kind is list:
+        ok = isinstance(value, list) and all(type(v) is float for v in value) and bool(value)
+    else:
+        ok = type(value) is kind
+    if not ok:
+        return f"{node}.{name}: {value!r} is not of type {kind.__name__}"
+    if info.lo is not None and not (info.lo <= value <= info.hi):  # type: ignore[operator]
+        return f"{node}.{name}: {value!r} is out of range [{info.lo:g}, {info.hi:g}]"
+    if info.choices and value not in info.choices:
+        return f"{node}.{name}: {value!r} is not one of {', '.join(info.choices)}"
+    return None
+
+
 # What a bringup can run: tasks the graph runs that an instruction can start (the language stage's).
 TASKS = tuple(t.name for t in TASK_SPECS.values() if t.on_graph and t.language)
 MODES = ("realtime", "lockstep")

@@ -1,39 +1,92 @@
 """What every node shares: declared parameters, a status publisher, a QoS audit, the spin wrapper.
 
 A node declares its row of lgr2_ros.graph.defaults.NODE_DEFAULTS, the table the launchers
-read too.
+read too, each parameter with the descriptor of its row of PARAM_INFO (description, type,
+range, read-only), and serves the standard parameter services (``ros2 param list/get/set/dump``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import os
 import sys
+import threading
 from collections.abc import Callable
 from typing import Any
 
 import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter_service import ParameterService
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSCompatibility, QoSProfile, qos_check_compatible
 from rclpy.subscription import Subscription
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
-from lgr2_ros.graph.defaults import NODE_DEFAULTS
+from lgr2_ros.graph.defaults import NODE_DEFAULTS, PARAM_INFO, ParamInfo
+
+_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    str: ParameterType.PARAMETER_STRING,
+}
+
+
+def descriptor(name: str, default: Any, info: ParamInfo | None) -> ParameterDescriptor:
+    """The rcl_interfaces descriptor of a parameter from its default and its row of PARAM_INFO."""
+    kind = ParameterType.PARAMETER_DOUBLE_ARRAY if isinstance(default, list) else _TYPES[type(default)]
+    d = ParameterDescriptor(name=name, type=kind)
+    if info is None:
+        return d
+    d.description = info.description
+    d.read_only = info.read_only
+    if info.choices:
+        d.additional_constraints = "one of: " + ", ".join(info.choices)
+    if info.lo is not None and kind == ParameterType.PARAMETER_INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(info.lo), to_value=int(info.hi), step=0)]
+    elif info.lo is not None and kind == ParameterType.PARAMETER_DOUBLE:
+        d.floating_point_range = [
+            FloatingPointRange(from_value=float(info.lo), to_value=float(info.hi), step=0.0)
+        ]
+    return d
+
+
+class _ServedBy:
+    """A node's parameters as rclpy's ParameterService sees them, its services created on ``host``.
+
+    The services are then waited on by the host's executor, not by the node's: an idle service
+    in the node's own wait set is walked by the executor for every message (six of them cost a
+    quarter of the lockstep tick rate on 2 cores); on a thread of their own they cost nothing.
+    """
+
+    def __init__(self, owner: Node, host: Node) -> None:
+        self._owner, self._host = owner, host
+
+    def get_name(self) -> str:
+        return self._owner.get_fully_qualified_name()  # absolute: /<ns>/<node>/list_parameters ...
+
+    def create_service(self, *args: Any, **kw: Any) -> Any:
+        return self._host.create_service(*args, **kw)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._owner, name)
 
 
 class Lgr2Node(Node):
-    """A node with typed parameters (declared with defaults) and a /lgr2/status writer.
+    """A node with typed, described parameters (declared with defaults) and a /lgr2/status writer.
 
-    Only sim_bridge serves its parameters at run time (the evaluator sets its ``seed``); the
-    other nodes read theirs once at start-up, so serving them would suggest a reconfigurability
-    they do not have, and the six parameter services cost about a quarter of the per-message
-    executor time on a 2-core machine (measured: lockstep 125 -> 167 ticks/s).
+    Every node serves the standard parameter services, from a second executor on a thread of
+    its own (a hidden helper node ``_<name>_parameters`` holds them), so they stay out of the
+    control path's wait set. A set runs on that thread: parameters a node reads at start-up
+    are read-only; the live ones (the controller's limits, the bridge's seed, ...) are applied
+    by the node's set-parameters callbacks.
 
-    For the same reason no publisher or subscription gets rclpy's default QoS-event handlers
+    No publisher or subscription gets rclpy's default QoS-event handlers
     (two per endpoint, each walked by the executor on every wait: lockstep 201 -> 271 ticks/s
     without them); a QoS mismatch with a foreign driver is still reported, by an audit of
     the matched endpoints every ``QOS_AUDIT_PERIOD`` s (a ``qos_incompatible`` status).
@@ -47,14 +100,47 @@ class Lgr2Node(Node):
             defaults = NODE_DEFAULTS.get(name, {})
         self._endpoints: list[tuple[str, str, QoSProfile]] = []
         self._reported: set[tuple[str, bytes]] = set()
-        super().__init__(name, start_parameter_services=name == "sim_bridge")
+        super().__init__(name, start_parameter_services=False)  # served by _serve_parameters
+        info = PARAM_INFO.get(name, {})
         for key, value in defaults.items():
             if not self.has_parameter(key):
-                self.declare_parameter(key, value)
+                self.declare_parameter(key, value, descriptor(key, value, info.get(key)))
+        self._serve_parameters()
         self._status_pub = self.create_publisher(
             convert.DiagnosticArray, names.STATUS, for_topic(names.STATUS)
         )
         self.create_timer(self.QOS_AUDIT_PERIOD, self._audit_qos)
+
+    def _serve_parameters(self) -> None:
+        self._param_host = rclpy.create_node(
+            f"_{self.get_name()}_parameters",
+            namespace=self.get_namespace(),
+            context=self.context,
+            start_parameter_services=False,
+            enable_rosout=False,
+            use_global_arguments=False,
+        )
+        self._param_proxy = _ServedBy(self, self._param_host)
+        self._param_service = ParameterService(self._param_proxy)
+        self._param_executor = SingleThreadedExecutor(context=self.context)
+        self._param_executor.add_node(self._param_host)
+        self._param_thread = threading.Thread(
+            target=self._spin_parameters, name=f"{self.get_name()}_parameters", daemon=True
+        )
+        self._param_thread.start()
+
+    def _spin_parameters(self) -> None:
+        with contextlib.suppress(ExternalShutdownException, RuntimeError):  # the context shuts down
+            self._param_executor.spin()
+
+    def destroy_node(self) -> None:
+        host = getattr(self, "_param_host", None)
+        if host is not None:
+            self._param_executor.shutdown(timeout_sec=1.0)
+            self._param_thread.join(timeout=1.0)
+            host.destroy_node()
+            self._param_host = None
+        super().destroy_node()
 
     def create_subscription(self, *args: Any, **kw: Any) -> Subscription:
         kw.setdefault("event_callbacks", SubscriptionEventCallbacks(use_default_callbacks=False))

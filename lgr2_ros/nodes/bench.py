@@ -9,6 +9,10 @@ the steady-state windows. The realtime run is made twice: normal scheduling, and
 controller under SCHED_FIFO ``--rt-priority`` (how an arm driver and a control loop run; the
 headline latency is that run's, the ``*_normal_sched`` keys the other). Last, the Gymnasium
 adapter's env steps per second through a lockstep bridge against the same task in-process.
+
+The floor under the graph is measured in the same run: a bare rclpy PoseStamped ping-pong
+between this process and an echo process (``pingpong_ms_p50`` / ``_p99``, round trip, normal
+scheduling, at the control rate), and the graph's figures as multiples of it (``*_over_pingpong``).
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ from __future__ import annotations
 import argparse
 import itertools
 import os
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -24,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
 
@@ -36,6 +43,7 @@ from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.world import workspace as ws
 
 INSTRUCTION = "pick up the block and hold it at x 1.35, y 0.80, z 0.55"
+PING, PONG = "/lgr2_bench/ping", "/lgr2_bench/pong"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -132,6 +140,84 @@ def _adapter_steps_per_s(seconds: float, task: str, log_dir: Path) -> tuple[floa
     return through, in_process
 
 
+def echo_main() -> None:
+    """The other end of the ping-pong: every PoseStamped on PING back on PONG, until SIGINT."""
+    rclpy.init()
+    node = rclpy.create_node(f"bench_echo_{os.getpid()}", start_parameter_services=False)
+    qos = for_topic(names.EE_POSE)
+    pub = node.create_publisher(PoseStamped, PONG, qos)
+    node.create_subscription(PoseStamped, PING, pub.publish, qos)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _pingpong(seconds: float) -> dict[str, float | int]:
+    """Round trips of a PoseStamped (the state messages' type and QoS) to an echo process, ms."""
+    echo = subprocess.Popen(
+        [sys.executable, "-c", "from lgr2_ros.nodes.bench import echo_main; echo_main()"],
+        start_new_session=True,
+    )
+    node = rclpy.create_node(f"bench_ping_{os.getpid()}", start_parameter_services=False)
+    qos = for_topic(names.EE_POSE)
+    got = threading.Event()
+    arrived: list[float] = []
+
+    def on_pong(_: PoseStamped) -> None:
+        arrived.append(time.perf_counter())
+        got.set()
+
+    node.create_subscription(PoseStamped, PONG, on_pong, qos)
+    pub = node.create_publisher(PoseStamped, PING, qos)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    spin = threading.Thread(target=ex.spin, daemon=True)
+    spin.start()
+    rtt: list[float] = []
+    try:
+        deadline = time.monotonic() + 60
+        while not (pub.get_subscription_count() and node.count_publishers(PONG)):
+            if time.monotonic() > deadline or echo.poll() is not None:
+                raise RuntimeError("the ping-pong echo process did not come up")
+            time.sleep(0.05)
+        msg = PoseStamped()
+        msg.header.frame_id = "world"
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            got.clear()
+            t0 = time.perf_counter()
+            pub.publish(msg)
+            if got.wait(1.0):
+                rtt.append((arrived[-1] - t0) * 1e3)
+            time.sleep(ws.CONTROL_DT)
+    finally:
+        ex.shutdown(timeout_sec=2.0)
+        spin.join(timeout=2.0)
+        node.destroy_node()
+        echo.send_signal(2)
+        try:
+            echo.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            echo.kill()
+            echo.wait()
+    lat = np.array(rtt[5:])  # the first round trips include discovery and warm-up
+    if not lat.size:
+        return {"pingpong_samples": 0}
+    return {
+        "pingpong_ms_p50": round(float(np.percentile(lat, 50)), 3),
+        "pingpong_ms_p99": round(float(np.percentile(lat, 99)), 3),
+        "pingpong_samples": int(lat.size),
+    }
+
+
+def _over(a: object, b: object) -> float | None:
+    return round(float(a) / float(b), 2) if isinstance(a, float) and isinstance(b, float) and b > 0 else None
+
+
 def _is_fifo(pid: int) -> bool:
     return os.sched_getscheduler(pid) == os.SCHED_FIFO
 
@@ -164,6 +250,7 @@ def run(args: argparse.Namespace) -> int:
                 else []
             )
             through, in_process = _adapter_steps_per_s(args.seconds / 2, args.task, Path(tmp))
+            floor = _pingpong(max(4.0, args.seconds))
     except (RuntimeError, TimeoutError) as e:  # the graph did not come up, no SCHED_FIFO, ...
         raise SystemExit(f"lgr2 bench ros: {e}") from None
     finally:
@@ -173,14 +260,33 @@ def run(args: argparse.Namespace) -> int:
         for a, b in itertools.pairwise(lock)
     ][1:]  # the first window includes the start
     tps = float(np.median(rates)) if rates else 0.0
+    headline = _latency(real_rt or real)
+    normal = _latency(real)
+    ping50, ping99 = floor.get("pingpong_ms_p50"), floor.get("pingpong_ms_p99")
+    ratios = {
+        "latency_p50_over_pingpong": _over(headline.get("latency_ms_p50"), ping50),
+        "latency_p99_over_pingpong": _over(headline.get("latency_ms_p99"), ping99),
+        **(
+            {
+                "latency_p50_over_pingpong_normal_sched": _over(normal.get("latency_ms_p50"), ping50),
+                "latency_p99_over_pingpong_normal_sched": _over(normal.get("latency_ms_p99"), ping99),
+            }
+            if real_rt
+            else {}
+        ),
+        # a lockstep tick is at least one round trip (state out, command back)
+        "lockstep_tick_over_pingpong_p50": _over(1e3 / tps, ping50) if tps > 0 else None,
+    }
     out = {
         "task": args.task,
         "lockstep_ticks_per_s": round(tps, 1),
         "lockstep_realtime_factor": round(tps * ws.CONTROL_DT, 2),
         "lockstep_windows": len(rates),
-        **_latency(real_rt or real),
+        **headline,
         "latency_rt_priority": args.rt_priority if real_rt else 0,
-        **({f"{k}_normal_sched": v for k, v in _latency(real).items()} if real_rt else {}),
+        **({f"{k}_normal_sched": v for k, v in normal.items()} if real_rt else {}),
+        **floor,
+        **ratios,
         "realtime_rate_hz": 1.0 / ws.CONTROL_DT,
         "gym_through_ros_steps_per_s": round(through, 1),
         "gym_in_process_steps_per_s": round(in_process, 1),

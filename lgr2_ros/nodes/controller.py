@@ -10,6 +10,9 @@ nothing moves without a command anyway); non-finite states, subgoals or policy o
 also give zero motion. ``fixed_velocity``
 (with ``use_fixed_velocity``) replaces the velocity part of the observation.
 ``rt_priority`` > 0 runs the node under SCHED_FIFO (the control loop's latency, see README).
+``max_speed``, ``max_accel`` and ``watchdog_timeout`` may be set while the node runs
+(``ros2 param set /controller max_speed 0.5``): the next tick obeys them; a value out of the
+declared range is refused with the reason and the old value stays.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -54,8 +59,47 @@ class Controller(Lgr2Node):
         self.create_subscription(PointStamped, names.SUBGOAL, self._on_subgoal, for_topic(names.SUBGOAL))
         self.create_subscription(String, names.EPISODE, self._new_episode, for_topic(names.EPISODE))
         self.pub = self.create_publisher(JointState, names.GRIPPER_CMD, for_publisher(names.GRIPPER_CMD))
+        self._watchdog_timer = None
         if timeout > 0:
-            self.create_timer(float(self.param("watchdog_period")), self._check_watchdog)
+            self._start_watchdog()
+        self.add_on_set_parameters_callback(self._check_params)
+        self.add_post_set_parameters_callback(self._apply_params)
+
+    _LIVE = ("max_speed", "max_accel", "watchdog_timeout")
+
+    def _start_watchdog(self) -> None:
+        if self._watchdog_timer is None:
+            self._watchdog_timer = self.create_timer(
+                float(self.param("watchdog_period")), self._check_watchdog
+            )
+
+    def _check_params(self, params: list[Parameter]) -> SetParametersResult:
+        """Refuse limits the limiter would refuse (the descriptors' ranges are checked before)."""
+        limits = {p.name: p.value for p in params if p.name in ("max_speed", "max_accel")}
+        try:
+            LimitConfig(
+                max_speed=float(limits.get("max_speed", self.core.limiter.config.max_speed)),
+                max_accel=float(limits.get("max_accel", self.core.limiter.config.max_accel)),
+            )
+        except ValueError as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        return SetParametersResult(successful=True)
+
+    def _apply_params(self, params: list[Parameter]) -> None:
+        """The accepted limits, for the next tick on (runs on the parameter services' thread)."""
+        live = {p.name: float(p.value) for p in params if p.name in self._LIVE}
+        limits = {k: v for k, v in live.items() if k != "watchdog_timeout"}
+        if limits:
+            self.core.limiter.configure(**limits)
+        if "watchdog_timeout" in live:
+            self.watchdog.set_timeout(live["watchdog_timeout"])
+            if live["watchdog_timeout"] > 0:
+                now = time.monotonic()  # a watchdog switched on counts its inputs' age from now
+                for name in self.watchdog.timeouts:
+                    self.watchdog.feed(name, now)
+                self._start_watchdog()
+        if live:
+            self.status("limits", ", ".join(f"{k} {v:g}" for k, v in live.items()))
 
     def _new_episode(self, _: String) -> None:
         self.core.reset()

@@ -3,7 +3,8 @@
 Translation runs on a worker thread so a slow model backend never blocks the node; each
 instruction gets a sequence number and only the newest one's result is published: a new
 instruction preempts the current one (the planner drops its goal when it sees it). A
-rejected instruction publishes ``rejected`` with the reason and nothing else.
+rejected instruction publishes ``rejected`` with the reason and nothing else; an instruction
+longer than ``names.MAX_INSTRUCTION_BYTES`` is rejected so, untranslated.
 """
 
 from __future__ import annotations
@@ -45,6 +46,18 @@ class Language(Lgr2Node):
         with self._lock:
             self._seq += 1
             seq = self._seq
+        size = len(msg.data.encode("utf-8", "surrogatepass"))
+        if size > names.MAX_INSTRUCTION_BYTES:
+            with self._lock:
+                self.status(
+                    "rejected",
+                    f"the instruction is {size} bytes long; the limit is {names.MAX_INSTRUCTION_BYTES}",
+                    level=1,
+                    instruction=msg.data[:80] + "...",
+                    reason="InstructionTooLong",
+                    bytes=size,
+                )
+            return
         threading.Thread(target=self._translate, args=(seq, msg.data), daemon=True).start()
 
     def _translate(self, seq: int, text: str) -> None:

@@ -1,0 +1,4 @@
+# The maze task's parameters, read after lgr2.yaml (see there).
+/**:
+  ros__parameters:
+    task: maze

@@ -1,0 +1,4 @@
+# The pick_place task's parameters, read after lgr2.yaml (see there).
+/**:
+  ros__parameters:
+    task: pick_place
