@@ -27,6 +27,7 @@ CORES = {"graph", "control", "perception", "bagio"}
 RANK: dict[str, int] = {
     "world": 0,
     "share": 0,
+    "argtypes": 0,
     "lgr2_msgs_py": 0,
     "envs": 1,
     "language": 1,

@@ -17,7 +17,6 @@ import argparse
 import importlib
 import os
 import sys
-from collections.abc import Callable
 from typing import Any
 
 # name -> (module, one-line help)
@@ -66,23 +65,6 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
-
-
-def at_least(low: float, kind: Callable[[str], Any] = int) -> Callable[[str], Any]:
-    """An argparse ``type``: ``kind(text)``, refused below ``low`` (or when not a number)."""
-
-    def parse(text: str) -> Any:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected {'an integer' if kind is int else 'a number'}, got {text!r}"
-            ) from None
-        if not value >= low:  # NaN too
-            raise argparse.ArgumentTypeError(f"must be at least {low:g}, got {text}")
-        return value
-
-    return parse
 
 
 def build_parser(name: str, module: Any | None = None) -> argparse.ArgumentParser:

@@ -24,7 +24,7 @@ import time
 from dataclasses import fields
 from pathlib import Path
 
-from lgr2_ros.cli import at_least
+from lgr2_ros.argtypes import at_least
 from lgr2_ros.graph import params_files
 from lgr2_ros.graph.defaults import MODES, PERCEPTION_CAMERA_RATE_HZ, POSES, TASKS, GraphChoices, graph_params
 from lgr2_ros.graph.supervisor import Graph

@@ -15,7 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 import lgr2_ros.envs as lgr2_envs
-from lgr2_ros.cli import at_least
+from lgr2_ros.argtypes import at_least
 from lgr2_ros.envs.experts import make_expert
 from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.world.tasks import TASKS

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lgr2_ros.cli import at_least
+from lgr2_ros.argtypes import at_least
 from lgr2_ros.rl.core.seeds import HELD_OUT_SEED
 
 

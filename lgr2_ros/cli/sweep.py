@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from lgr2_ros.cli import at_least
+from lgr2_ros.argtypes import at_least
 from lgr2_ros.rl.algos.registry import ALGORITHMS
 from lgr2_ros.rl.core.config import PRESETS, parse_overrides
 

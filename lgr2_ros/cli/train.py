@@ -7,7 +7,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from lgr2_ros.cli import at_least
+from lgr2_ros.argtypes import at_least
 from lgr2_ros.rl.algos.registry import ALGORITHMS
 from lgr2_ros.rl.core.config import PRESETS, Config, load_config, make_config, parse_overrides
 from lgr2_ros.rl.core.records import dumps

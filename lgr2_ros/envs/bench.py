@@ -15,12 +15,12 @@ import platform
 import statistics
 import time
 from collections.abc import Callable
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import lgr2_ros.envs as lgr2_envs
+from lgr2_ros.argtypes import at_least
 from lgr2_ros.world.tasks import TASKS
 
 REFERENCE = "FetchPickAndPlace-v4"
@@ -87,23 +87,6 @@ def run_bench(tasks: list[str], steps: int, rounds: int, seed: int = 0) -> dict:
         "rounds": rounds,
         "machine": {"cpu_count": os.cpu_count(), "processor": platform.processor() or platform.machine()},
     }
-
-
-def at_least(low: float, kind: Callable[[str], Any] = int) -> Callable[[str], Any]:
-    """An argparse ``type`` for the benchmarks' options: ``kind(text)``, refused below ``low``."""
-
-    def parse(text: str) -> Any:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected {'an integer' if kind is int else 'a number'}, got {text!r}"
-            ) from None
-        if not value >= low:  # NaN too
-            raise argparse.ArgumentTypeError(f"must be at least {low:g}, got {text}")
-        return value
-
-    return parse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -36,7 +36,7 @@ from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, names
 from lgr2_msgs_py.qos import for_topic
-from lgr2_ros.envs.bench import at_least
+from lgr2_ros.argtypes import at_least
 from lgr2_ros.graph.defaults import GraphChoices, graph_params
 from lgr2_ros.graph.supervisor import Graph
 from lgr2_ros.rl.core.records import dumps

@@ -29,9 +29,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from lgr2_ros.argtypes import at_least
 from lgr2_ros.envs import horizon
 from lgr2_ros.envs import make as make_env
-from lgr2_ros.envs.bench import at_least
 from lgr2_ros.rl.algos.sac_her import SACHER
 from lgr2_ros.rl.core.allocator import tune_allocator
 from lgr2_ros.rl.core.config import bf16_hardware, make_config
