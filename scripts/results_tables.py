@@ -88,6 +88,74 @@ def _settings(root: Path) -> dict[str, tables.Setting]:
     }
 
 
+RELATIVE_074 = "lgr2:subgoal_radius=0.1,subgoal_reach=2.0,high_gamma=0.74"
+RELATIVE_09 = "lgr2:subgoal_radius=0.1,subgoal_reach=2.0,high_gamma=0.9"
+WALL_CUT = "lgr2:subgoal_reach=2.0"
+WALL_CUT_074 = "lgr2:subgoal_reach=2.0,high_gamma=0.74"
+
+
+def _doc_settings(root: Path) -> dict[str, tables.Setting]:
+    """The docs' smaller grids (not in the README's overview): a key, its setting, and the
+    method P(method > row) is taken against."""
+
+    def s(name: str, folders: tuple[str, ...], methods=None, **labels: str) -> tables.Setting:
+        where = tuple(root / f for f in folders)
+        return tables.Setting(name, where[0] if len(where) == 1 else where, methods, labels)
+
+    return {
+        "pick_place_demo_starts_300k": s(
+            "pick_place, 300k, demonstration starts",
+            ("results/demo_starts",),
+            ("l2r", "lgr2"),
+            l2r="`l2r` (flat SAC+HER+BC on r_phi)",
+            lgr2="`lgr2` (default)",
+        ),
+        "maze_frictionless_600k": s(
+            "maze, 600k, frictionless walls",
+            ("results/long_runs/maze_frictionless",),
+            ("lgr2", "lgr2:subgoal_radius=0.1"),
+            lgr2="`lgr2` (default)",
+        ),
+        "maze_high_gamma_150k": s(
+            "maze, 150k, wall cut",
+            ("results/maze_high_gamma_150k",),
+            (WALL_CUT, WALL_CUT_074),
+            **{WALL_CUT: "wall cut (gamma 0.98)", WALL_CUT_074: "wall cut, `high_gamma=0.74`"},
+        ),
+        "maze_relative_high_gamma": s(
+            "maze, 300k, relative + wall cut",
+            DOC_FOLDERS["maze_relative_high_gamma"],
+            ("lgr2", RELATIVE_074, RELATIVE_09),
+            lgr2="`lgr2` default (raw observation, [maze.md](maze.md) table)",
+            **{
+                RELATIVE_074: "relative + wall cut + `high_gamma=0.74`",
+                RELATIVE_09: "relative + wall cut + `high_gamma=0.9`",
+            },
+        ),
+    }
+
+
+DOC_REFERENCE = {"maze_high_gamma_150k": WALL_CUT_074}
+
+
+def _doc_success(key: str) -> Callable[[Path], str]:
+    ref = DOC_REFERENCE.get(key, REFERENCE)
+    return lambda root: tables.setting_table(_doc_settings(root)[key], ref, REPS, SEED)
+
+
+def _doc_training(key: str) -> Callable[[Path], str]:
+    return lambda root: tables.diagnostics_table(_doc_settings(root)[key])
+
+
+def _layout_vs_raw(root: Path) -> str:
+    settings = _settings(root)
+    chosen = [
+        tables.Setting(settings[k].name, settings[k].folder, ("lgr2",), {"lgr2": "`lgr2` (default options)"})
+        for k in ("maze_layout", "maze_raw")
+    ]
+    return tables.overview_table(chosen, REFERENCE, REPS, SEED, per_seed=True, poi=False)
+
+
 def _overview(root: Path) -> str:
     chosen = []
     for setting in _settings(root).values():
@@ -117,6 +185,22 @@ DOCS = {
     "pick_place_300k": "docs/results/pick_place.md",
     "pick_place_demo_starts_450k": "docs/results/pick_place.md",
 }
+DOC_FOLDERS = {
+    "pick_place_demo_starts_300k": ("results/demo_starts",),
+    "maze_frictionless_600k": ("results/long_runs/maze_frictionless",),
+    "maze_high_gamma_150k": ("results/maze_high_gamma_150k",),
+    "maze_relative_high_gamma": (
+        "results/hier_compare_maze",
+        "results/maze_relative_high_gamma",
+        "results/maze_relative_high_gamma_09",
+    ),
+}
+DOC_DOCS = {
+    "pick_place_demo_starts_300k": "docs/results/pick_place.md",
+    "maze_frictionless_600k": "docs/results/hierarchies.md",
+    "maze_high_gamma_150k": "docs/results/hierarchies.md",
+    "maze_relative_high_gamma": "docs/results/hierarchies.md",
+}
 TABLES: tuple[Table, ...] = (
     Table("overview", "README.md", tuple(f for fs in FOLDERS.values() for f in fs), _overview),
     *(
@@ -126,6 +210,20 @@ TABLES: tuple[Table, ...] = (
             Table(key, DOCS[key], FOLDERS[key], _success(key)),
             Table(f"{key}_training", DOCS[key], FOLDERS[key], _training(key)),
         )
+    ),
+    *(
+        t
+        for key in DOC_FOLDERS
+        for t in (
+            Table(key, DOC_DOCS[key], DOC_FOLDERS[key], _doc_success(key)),
+            Table(f"{key}_training", DOC_DOCS[key], DOC_FOLDERS[key], _doc_training(key)),
+        )
+    ),
+    Table(
+        "maze_layout_vs_raw",
+        "docs/results/hierarchies.md",
+        FOLDERS["maze_layout"] + FOLDERS["maze_raw"],
+        _layout_vs_raw,
     ),
 )
 

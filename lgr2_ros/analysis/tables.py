@@ -40,18 +40,27 @@ GOAL = 0.8  # the success level whose first evaluation the diagnostics give
 
 @dataclass(frozen=True)
 class Setting:
-    """One results folder shown as a group of rows.
+    """One results folder (or several of one task, whose methods differ) shown as a group of
+    rows.
 
     ``methods`` picks the rows and their order (default: every method, in ``summary.csv``
     order); ``labels`` maps a method to its row's markdown label (default :func:`label`)."""
 
     name: str
-    folder: Path
+    folder: Path | tuple[Path, ...]
     methods: tuple[str, ...] | None = None
     labels: Mapping[str, str] = field(default_factory=dict)
 
     def label(self, method: str) -> str:
         return self.labels.get(method, label(method))
+
+    @property
+    def folders(self) -> tuple[Path, ...]:
+        return self.folder if isinstance(self.folder, tuple) else (self.folder,)
+
+    @property
+    def where(self) -> str:
+        return ", ".join(str(f) for f in self.folders)
 
 
 @dataclass(frozen=True)
@@ -115,11 +124,11 @@ def _per_seed(values: Sequence[float]) -> str:
 
 def setting_runs(setting: Setting) -> list[Run]:
     """The runs of a setting's folder, one task only (ResultsError otherwise)."""
-    runs = load_runs([setting.folder])
+    runs = load_runs(list(setting.folders))
     tasks = {r.task for r in runs}
     if len(tasks) != 1:
         raise ResultsError(
-            f"{setting.folder}: {len(tasks)} tasks ({', '.join(sorted(tasks))}); a setting has one"
+            f"{setting.where}: {len(tasks)} tasks ({', '.join(sorted(tasks))}); a setting has one"
         )
     return runs
 
@@ -137,7 +146,7 @@ def rows(
     chosen = list(setting.methods) if setting.methods is not None else list(by_method)
     missing = [m for m in chosen if m not in by_method]
     if missing:
-        raise ResultsError(f"{setting.folder}: no runs of {', '.join(missing)}")
+        raise ResultsError(f"{setting.where}: no runs of {', '.join(missing)}")
     ref = sorted(by_method.get(reference, []), key=lambda r: r.seed)
     ref_final = _finite([r.final_success for r in ref])
     ref_fresh = _finite([r.fresh_success for r in ref])
@@ -189,31 +198,27 @@ def overview_table(
     reference: str = REFERENCE,
     reps: int = stats.DEFAULT_REPS,
     seed: int = stats.DEFAULT_SEED,
+    per_seed: bool = False,
+    poi: bool = True,
 ) -> str:
-    """Several settings in one table: a group of rows each, the setting named on its first row."""
-    header = (
-        "setting",
-        "method",
-        "seeds",
-        "final success, IQM [95 % CI]",
-        "fresh-episode success, IQM [95 % CI]",
-        f"P(`{reference}` > method), final",
-        f"P(`{reference}` > method), fresh",
-    )
+    """Several settings in one table: a group of rows each, the setting named on its first row;
+    ``per_seed`` adds the per-seed values beside each IQM. P(reference > method) compares the
+    runs of one setting only; ``poi=False`` leaves those columns out."""
+    header = ["setting", "method", "seeds", "final success, IQM [95 % CI]"]
+    header += ["final per seed"] if per_seed else []
+    header += ["fresh-episode success, IQM [95 % CI]"]
+    header += ["fresh per seed"] if per_seed else []
+    header += [f"P(`{reference}` > method), final", f"P(`{reference}` > method), fresh"] if poi else []
     body = []
     for setting in settings:
         for i, row in enumerate(rows(setting, reference, reps, seed)):
-            body.append(
-                (
-                    setting.name if i == 0 else "",
-                    row.label,
-                    _seeds_cell(row),
-                    iqm_cell(row.final_iqm),
-                    iqm_cell(row.fresh_iqm),
-                    _poi_cell(row, row.final_poi, reference),
-                    _poi_cell(row, row.fresh_poi, reference),
-                )
-            )
+            cells = [setting.name if i == 0 else "", row.label, _seeds_cell(row), iqm_cell(row.final_iqm)]
+            cells += [_per_seed(row.final)] if per_seed else []
+            cells += [iqm_cell(row.fresh_iqm)]
+            cells += [_per_seed(row.fresh)] if per_seed else []
+            if poi:
+                cells += [_poi_cell(row, row.final_poi, reference), _poi_cell(row, row.fresh_poi, reference)]
+            body.append(cells)
     return _table(header, body)
 
 
@@ -262,12 +267,12 @@ def diagnostics_table(setting: Setting) -> str:
     distance, steps/s, subgoal distance and higher-level reward drift (blank where a method
     does not have them)."""
     grouped: dict[str, list[dict[str, str]]] = {}
-    for row in _summary_rows(setting.folder):
+    for row in (r for folder in setting.folders for r in _summary_rows(folder)):
         grouped.setdefault(row["algo"], []).append(row)
     chosen = list(setting.methods) if setting.methods is not None else list(grouped)
     missing = [m for m in chosen if m not in grouped]
     if missing:
-        raise ResultsError(f"{setting.folder}: no runs of {', '.join(missing)}")
+        raise ResultsError(f"{setting.where}: no runs of {', '.join(missing)}")
     first = f"first_step_success_ge_{GOAL}"
     header = (
         "method",
