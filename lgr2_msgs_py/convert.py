@@ -16,6 +16,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Header, String
+from visualization_msgs.msg import Marker, MarkerArray
 
 from lgr2_msgs_py import data
 from lgr2_msgs_py.names import COMMAND_LABELS, DEPTH_ENCODING, FINGER_LABELS, STATUS_EVENT_KEY
@@ -120,6 +121,33 @@ def status_from_msg(m: DiagnosticArray) -> list[data.Status]:
     return out
 
 
+# -- diagnostics (/diagnostics) ---------------------------------------------------------
+def diagnostics_to_msg(parts: list[data.Diagnostic], stamp_ns: int) -> DiagnosticArray:
+    """One DiagnosticStatus per part, in the diagnostic_updater convention."""
+    return DiagnosticArray(
+        header=header(stamp_ns, ""),
+        status=[
+            DiagnosticStatus(
+                level=bytes([p.level]),
+                name=p.name,
+                message=p.message,
+                hardware_id=p.hardware_id,
+                values=[KeyValue(key=str(k), value=str(v)) for k, v in p.values.items()],
+            )
+            for p in parts
+        ],
+    )
+
+
+def diagnostics_from_msg(m: DiagnosticArray) -> list[data.Diagnostic]:
+    out = []
+    for st in m.status:
+        level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+        values = {v.key: v.value for v in st.values}
+        out.append(data.Diagnostic(st.name, level, st.message, st.hardware_id, values))
+    return out
+
+
 # -- strings -----------------------------------------------------------------------------
 def string_msg(text: str) -> String:
     return String(data=text)
@@ -201,6 +229,67 @@ def intrinsics_from_msg(m: CameraInfo) -> data.Intrinsics:
     return data.Intrinsics(
         stamp_ns(m.header.stamp), int(m.width), int(m.height), k[0], k[4], k[2], k[5], m.header.frame_id
     )
+
+
+# -- markers (/lgr2/markers) ------------------------------------------------------------
+# ``lgr2_ros.graph.markers.Marker`` values (read by attribute, so this package does not import
+# the graph): kind and action in words, tuples of floats.
+MARKER_KINDS = {"cube": Marker.CUBE, "sphere": Marker.SPHERE, "line_strip": Marker.LINE_STRIP}
+MARKER_ACTIONS = {"add": Marker.ADD, "delete": Marker.DELETE, "delete_all": Marker.DELETEALL}
+
+
+def marker_to_msg(m) -> Marker:
+    """One visualization_msgs/Marker of a ``graph.markers.Marker``; lifetime 0 (until replaced)."""
+    if m.kind not in MARKER_KINDS or m.action not in MARKER_ACTIONS:
+        raise ValueError(
+            f"marker kind {m.kind!r} / action {m.action!r}: kinds {list(MARKER_KINDS)}, "
+            f"actions {list(MARKER_ACTIONS)}"
+        )
+    msg = Marker(header=header(m.stamp_ns, m.frame_id), ns=m.ns, id=int(m.id))
+    msg.type, msg.action = MARKER_KINDS[m.kind], MARKER_ACTIONS[m.action]
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in m.position)
+    o.x, o.y, o.z, o.w = (float(v) for v in m.orientation)
+    msg.scale.x, msg.scale.y, msg.scale.z = (float(v) for v in m.scale)
+    c = msg.color
+    c.r, c.g, c.b, c.a = (float(v) for v in m.color)
+    pts = []
+    for x, y, z in m.points:
+        q = type(p)()
+        q.x, q.y, q.z = float(x), float(y), float(z)
+        pts.append(q)
+    msg.points = pts
+    return msg
+
+
+def marker_fields(msg: Marker) -> dict:
+    """The fields of ``graph.markers.Marker`` from a message (``Marker(**marker_fields(msg))``)."""
+    kinds = {v: k for k, v in MARKER_KINDS.items()}
+    actions = {v: k for k, v in MARKER_ACTIONS.items()}
+    if msg.type not in kinds or msg.action not in actions:
+        raise ValueError(f"marker type {msg.type} / action {msg.action} is not one lgr2 publishes")
+    p, o, s, c = msg.pose.position, msg.pose.orientation, msg.scale, msg.color
+    return {
+        "ns": msg.ns,
+        "id": int(msg.id),
+        "kind": kinds[msg.type],
+        "action": actions[msg.action],
+        "position": (p.x, p.y, p.z),
+        "orientation": (o.x, o.y, o.z, o.w),
+        "scale": (s.x, s.y, s.z),
+        "color": (c.r, c.g, c.b, c.a),
+        "points": tuple((q.x, q.y, q.z) for q in msg.points),
+        "frame_id": msg.header.frame_id,
+        "stamp_ns": stamp_ns(msg.header.stamp),
+    }
+
+
+def markers_to_msg(markers) -> MarkerArray:
+    return MarkerArray(markers=[marker_to_msg(m) for m in markers])
+
+
+def markers_from_msg(msg: MarkerArray) -> list[dict]:
+    return [marker_fields(m) for m in msg.markers]
 
 
 def message_class(type_name: str) -> type:

@@ -98,3 +98,18 @@ def load_json(kind: str, text: str) -> dict[str, Any]:
     if d.get("version") != JSON_VERSION:
         raise ValueError(f"{kind}: version {d.get('version')!r}, this code reads {JSON_VERSION}")
     return d
+
+
+# diagnostic_msgs/DiagnosticStatus levels
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One DiagnosticStatus on /diagnostics: ``name`` is "<node>: <part>", ``hardware_id`` the node."""
+
+    name: str
+    level: int  # OK, WARN, ERROR or STALE
+    message: str
+    hardware_id: str
+    values: dict[str, str] = field(default_factory=dict)

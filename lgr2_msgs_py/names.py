@@ -28,6 +28,8 @@ COLOR_IMAGE = "/camera/camera/color/image_raw"
 DEPTH_IMAGE = "/camera/camera/aligned_depth_to_color/image_raw"
 CAMERA_INFO = "/camera/camera/color/camera_info"
 CLOCK = "/clock"
+MARKERS = "/lgr2/markers"  # visualization_msgs/MarkerArray for rviz2 and Foxglove
+DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray, 1 Hz, the diagnostic_updater convention
 
 # The longest instruction the language node translates, in bytes of UTF-8; a longer one is
 # rejected with the reason on /lgr2/status.
@@ -70,6 +72,7 @@ SENSOR = QosSpec("reliable", "volatile", 5)
 IMAGES = QosSpec("best_effort", "volatile", 2)
 STATUS_QOS = QosSpec("reliable", "volatile", 50)
 CLOCK_QOS = QosSpec("reliable", "volatile", 1)  # matches rclpy's best-effort /clock reader too
+DIAGNOSTICS_QOS = QosSpec("reliable", "volatile", 10)  # diagnostic_updater's and the aggregator's
 
 
 @dataclass(frozen=True)
@@ -127,5 +130,17 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(DEPTH_IMAGE, "sensor_msgs/msg/Image", IMAGES, "RealSense or sim -> perception: 16UC1 mm"),
     TopicSpec(CAMERA_INFO, "sensor_msgs/msg/CameraInfo", IMAGES, "RealSense or sim -> perception"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", CLOCK_QOS, "sim -> all (use_sim_time)"),
+    TopicSpec(
+        DIAGNOSTICS,
+        "diagnostic_msgs/msg/DiagnosticArray",
+        DIAGNOSTICS_QOS,
+        "all -> user, diagnostic_aggregator: 1 Hz health, one status per part of each node",
+    ),
+    TopicSpec(
+        MARKERS,
+        "visualization_msgs/msg/MarkerArray",
+        LATCHED,
+        "sim, planner -> rviz2, Foxglove: scene, goal, subgoal, recent paths (world frame)",
+    ),
 )
 TOPIC_BY_NAME: dict[str, TopicSpec] = {t.name: t for t in TOPICS}

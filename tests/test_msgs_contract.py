@@ -46,6 +46,18 @@ def test_gripper_state_and_status_round_trip() -> None:
     assert convert.status_from_msg(convert.status_to_msg(s)) == [s]
 
 
+def test_diagnostics_round_trip() -> None:
+    parts = [
+        data.Diagnostic("controller: loop", data.OK, "25.0 ticks/s", "controller", {"tick_hz": "25.00"}),
+        data.Diagnostic("controller: contract", data.WARN, "/lgr2/subgoal: ...", "controller", {}),
+        data.Diagnostic("controller: input", data.STALE, "", "controller", {"last_rejection": ""}),
+    ]
+    m = convert.diagnostics_to_msg(parts, 1_500_000_000)
+    assert [s.hardware_id for s in m.status] == ["controller"] * 3 and m.header.stamp.sec == 1
+    assert convert.diagnostics_from_msg(m) == parts
+    assert names.TOPIC_BY_NAME[names.DIAGNOSTICS].type == "diagnostic_msgs/msg/DiagnosticArray"
+
+
 def test_images_and_camera_info_round_trip() -> None:
     rgb = np.random.default_rng(0).integers(0, 255, (6, 8, 3), dtype=np.uint8)
     depth = np.arange(48, dtype=np.uint16).reshape(6, 8) * 100
@@ -85,6 +97,7 @@ def test_every_topic_has_a_standard_type_and_latched_topics_are_transient_local(
             "sensor_msgs",
             "diagnostic_msgs",
             "rosgraph_msgs",
+            "visualization_msgs",  # /lgr2/markers
         }
     assert for_topic(names.REWARD_PARAMS).durability.name == "TRANSIENT_LOCAL"
     assert for_topic(names.GOAL).depth == 1

@@ -12,11 +12,13 @@ import gc
 import os
 import sys
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -27,6 +29,7 @@ from rclpy.subscription import Subscription
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.graph import diagnostics as diag
 from lgr2_ros.graph.defaults import NODE_DEFAULTS, PARAM_INFO, ParamInfo
 
 _TYPES = {
@@ -90,9 +93,17 @@ class Lgr2Node(Node):
     (two per endpoint, each walked by the executor on every wait: lockstep 201 -> 271 ticks/s
     without them); a QoS mismatch with a foreign driver is still reported, by an audit of
     the matched endpoints every ``QOS_AUDIT_PERIOD`` s (a ``qos_incompatible`` status).
+
+    Every ``DIAGNOSTICS_PERIOD`` s the node publishes a diagnostic_msgs/DiagnosticArray on
+    /diagnostics (see lgr2_ros.graph.diagnostics), from a timer on the parameter thread, so
+    it never waits behind a tick. ``diagnostics()`` is the hook: a node extends its list,
+    ``loop_values()`` adds values to the ``loop`` part. A node ticks by calling ``tick()``
+    (StateInputs does, per assembled snapshot) or by counting in an int ``_ticks`` (the bridge).
     """
 
     QOS_AUDIT_PERIOD = 5.0
+    DIAGNOSTICS_PERIOD = 1.0
+    REJECTION_WARN_S = 10.0  # the ``input`` part stays WARN this long after a refused input
 
     def __init__(self, name: str, defaults: dict[str, Any] | None = None) -> None:
         """Declares ``defaults``, or this node's row of the defaults table when not given."""
@@ -100,6 +111,10 @@ class Lgr2Node(Node):
             defaults = NODE_DEFAULTS.get(name, {})
         self._endpoints: list[tuple[str, str, QoSProfile]] = []
         self._reported: set[tuple[str, bytes]] = set()
+        self._subscribed: list[tuple[str, str, QoSProfile]] = []
+        self._tick_count: int | None = None
+        self._tick_rate = diag.RateMeter()
+        self._rejection = diag.Rejection()
         super().__init__(name, start_parameter_services=False)  # served by _serve_parameters
         info = PARAM_INFO.get(name, {})
         for key, value in defaults.items():
@@ -110,6 +125,14 @@ class Lgr2Node(Node):
             convert.DiagnosticArray, names.STATUS, for_topic(names.STATUS)
         )
         self.create_timer(self.QOS_AUDIT_PERIOD, self._audit_qos)
+        self._diag_pub = self.create_publisher(
+            convert.DiagnosticArray, names.DIAGNOSTICS, for_topic(names.DIAGNOSTICS)
+        )
+        self._diag_timer = self._param_host.create_timer(  # wall clock, on the parameter thread
+            self.DIAGNOSTICS_PERIOD,
+            self._publish_diagnostics,
+            callback_group=MutuallyExclusiveCallbackGroup(),
+        )
 
     def _serve_parameters(self) -> None:
         self._param_host = rclpy.create_node(
@@ -146,6 +169,7 @@ class Lgr2Node(Node):
         kw.setdefault("event_callbacks", SubscriptionEventCallbacks(use_default_callbacks=False))
         sub = super().create_subscription(*args, **kw)
         self._endpoints.append(("sub", sub.topic_name, sub.qos_profile))
+        self._subscribed.append((sub.topic_name, _type_name(sub.msg_type), sub.qos_profile))
         return sub
 
     def create_publisher(self, *args: Any, **kw: Any) -> Publisher:
@@ -178,6 +202,75 @@ class Lgr2Node(Node):
                         level=1,
                     )
 
+    # -- /diagnostics ------------------------------------------------------------------------
+    def start_ticking(self) -> None:
+        """This node has a loop: report its ``loop`` part (0 ticks so far)."""
+        if self._tick_count is None:
+            self._tick_count = 0
+
+    def tick(self) -> None:
+        """Count one tick of this node's loop (the ``loop`` part's rate)."""
+        self._tick_count = (self._tick_count or 0) + 1
+
+    def tick_total(self) -> int | None:
+        """Ticks so far; None for a node that does not tick (no ``loop`` part)."""
+        if self._tick_count is not None:
+            return self._tick_count
+        own = getattr(self, "_ticks", None)  # the bridge counts its published ticks itself
+        return own if isinstance(own, int) and not isinstance(own, bool) else None
+
+    def loop_values(self) -> dict[str, str]:
+        """Extra values of the ``loop`` part; the bridge's command latency where it measures it."""
+        meter = getattr(self, "latency", None)
+        if meter is None or not hasattr(meter, "percentiles_ms"):
+            return {}
+        p = meter.percentiles_ms()
+        if not p:
+            return {"latency_ms_p99": "", "latency_samples": "0"}
+        return {"latency_ms_p99": f"{p['latency_ms_p99']:.3f}", "latency_samples": str(p["latency_samples"])}
+
+    def diagnostics(self) -> list[data.Diagnostic]:
+        """This period's parts: ``loop`` (if the node ticks), ``input`` and ``contract``."""
+        now, name, period = time.monotonic(), self.get_name(), self.DIAGNOSTICS_PERIOD
+        parts = []
+        ticks = self.tick_total()
+        if ticks is not None:
+            hz = self._tick_rate.rate(ticks, now)
+            parts.append(diag.loop_part(name, hz, ticks, period, self.loop_values()))
+        parts.append(diag.input_part(name, self._rejection, now, self.REJECTION_WARN_S))
+        parts.append(diag.contract_part(name, len(self._subscribed), self.contract_problems()))
+        return parts
+
+    def contract_problems(self) -> list[str]:
+        """Foreign publishers on our subscribed topics of the wrong type or a QoS that cannot match."""
+        problems = []
+        for topic, our_type, ours in list(self._subscribed):  # a subclass may still be subscribing
+            spec = names.TOPIC_BY_NAME.get(topic)
+            expected = spec.type if spec is not None else our_type
+            peers = []
+            for info in self.get_publishers_info_by_topic(topic):
+                compatibility, reason = qos_check_compatible(
+                    _contract_part(info.qos_profile), _contract_part(ours)
+                )
+                peers.append(
+                    diag.Peer(
+                        f"{info.node_namespace.rstrip('/')}/{info.node_name}",
+                        info.topic_type,
+                        reason if compatibility == QoSCompatibility.ERROR else "",
+                    )
+                )
+            problems += diag.contract_problems(topic, expected, peers)
+        return problems
+
+    def _publish_diagnostics(self) -> None:
+        try:
+            parts = self.diagnostics()
+        except Exception as e:  # an ERROR part instead: the parameter thread must live on
+            self.get_logger().error(f"diagnostics: {type(e).__name__}: {e}")
+            name = self.get_name()
+            parts = [data.Diagnostic(f"{name}: diagnostics", data.ERROR, f"{type(e).__name__}: {e}", name)]
+        self._diag_pub.publish(convert.diagnostics_to_msg(parts, self.now_ns()))
+
     def use_realtime_priority(self, priority: int) -> None:
         """SCHED_FIFO at ``priority`` (1-99; 0 keeps normal scheduling) for every thread of this process.
 
@@ -207,6 +300,8 @@ class Lgr2Node(Node):
             self.get_name(), event, message, level, {k: str(v) for k, v in values.items()}, self.now_ns()
         )
         self._status_pub.publish(convert.status_to_msg(s))
+        if level >= 1 and event in diag.REJECTION_EVENTS:
+            self._rejection = diag.Rejection(event, message, time.monotonic())
         if not log:
             return
         # rclpy wants one severity per call site, hence three calls
@@ -222,6 +317,11 @@ class Lgr2Node(Node):
 def _contract_part(q: QoSProfile) -> QoSProfile:
     """Reliability and durability, what the contract fixes (discovered deadlines read as unset)."""
     return QoSProfile(depth=1, reliability=q.reliability, durability=q.durability)
+
+
+def _type_name(msg_type: type) -> str:
+    """``geometry_msgs/msg/PointStamped`` of the message class."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
 def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:

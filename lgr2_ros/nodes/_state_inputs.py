@@ -47,10 +47,12 @@ class StateInputs:
         if task == "maze":
             sub(String, names.MAZE_LAYOUT, self._layout, for_topic(names.MAZE_LAYOUT))
         self.bad_inputs = 0
+        node.start_ticking()  # a node with state inputs has a loop: its ``loop`` part shows from the start
 
     def _emit(self, name: str, stamp_ns: int, value: object) -> None:
         snap = self.assembler.add(name, stamp_ns, value)
         if snap is not None:
+            self.node.tick()
             self.on_tick(snap)
 
     def _pose(self, name: str, msg: PoseStamped) -> None:

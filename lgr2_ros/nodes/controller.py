@@ -40,6 +40,7 @@ from lgr2_ros.world.maze_layout import MazeLayout
 
 class Controller(Lgr2Node):
     def __init__(self) -> None:
+        self.watchdog_stops = 0  # before the diagnostics timer can read it
         super().__init__("controller")
         task = self.param("task")
         fixed = float(self.param("fixed_velocity")) if self.param("use_fixed_velocity") else None
@@ -135,6 +136,9 @@ class Controller(Lgr2Node):
         if any(r.startswith(("nan", "policy_error", "shape")) for r in reasons):
             self.status("guard", f"zero motion at stamp {s.stamp_ns}: {', '.join(reasons)}", level=1)
 
+    def loop_values(self) -> dict[str, str]:
+        return {**super().loop_values(), "watchdog_stops": str(self.watchdog_stops)}
+
     def _check_watchdog(self) -> None:
         stale = self.watchdog.stale(time.monotonic())
         if not stale:
@@ -143,6 +147,7 @@ class Controller(Lgr2Node):
         self.pub.publish(convert.command_to_msg(data.Command(self.now_ns(), action, names.WATCHDOG_FRAME)))
         if not self._stopped:
             self._stopped = True
+            self.watchdog_stops += 1
             self.status(
                 "watchdog",
                 f"zero motion: {' and '.join(stale)} older than {self.watchdog.timeouts['state']:g} s",

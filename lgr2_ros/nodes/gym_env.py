@@ -101,6 +101,10 @@ class RosGraphEnv(gym.Env):
             raise ValueError("reset options do not travel over the graph; use the bridge's seed")
         super().reset(seed=seed)
         if seed is not None:
+            if self.node.latest is None:
+                # The bridge serves its parameters before its start-up reset, which sets its
+                # seed too: a seed set before the bridge's first tick could be overwritten.
+                self._wait_tick(-1)
             self.node.sim.set_parameters({"seed": int(seed)})
         before = self.node.latest.stamp_ns if self.node.latest is not None else -1
         ep = self.node.sim.reset()

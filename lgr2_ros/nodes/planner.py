@@ -4,7 +4,8 @@ g* and its tolerance come from /lgr2/reward_params (latched; /lgr2/goal carries 
 point for foreign nodes); parameters made for another task are refused with a ``bad_input``
 status. A new /lgr2/instruction or a new episode (/lgr2/episode) drops
 the goal at once: without a goal the planner publishes nothing. Reports ``goal`` and
-``success`` (first tick within the tolerance) on /lgr2/status.
+``success`` (first tick within the tolerance) on /lgr2/status, and g* (a sphere of the tolerance's
+radius) and the subgoal on /lgr2/markers whenever either changes.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_publisher, for_topic
+from lgr2_ros.graph.markers import GoalMarkers
 from lgr2_ros.graph.planner import PlannerCore
 from lgr2_ros.graph.policies import make_high_level
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot, snapshot_is_finite
@@ -44,6 +46,10 @@ class Planner(Lgr2Node):
         self._seen_episode = False
         self.inputs = StateInputs(self, self.task, self.param("poses"), self._on_tick, self._on_layout)
         self.pub = self.create_publisher(PointStamped, names.SUBGOAL, for_publisher(names.SUBGOAL))
+        self.markers = GoalMarkers()
+        self.markers_pub = self.create_publisher(
+            convert.MarkerArray, names.MARKERS, for_publisher(names.MARKERS)
+        )
         # Created in this order on purpose: when several are ready at once the executor takes
         # them in creation order, so a reset or an instruction is seen before the params it caused.
         self.create_subscription(String, names.EPISODE, self._on_episode, for_topic(names.EPISODE))
@@ -75,6 +81,7 @@ class Planner(Lgr2Node):
         self.core.clear_goal()
         self._params = None
         self.inputs.assembler.reset()
+        self._show_markers(None)
 
     def _on_params(self, msg: String) -> None:
         p: object = None
@@ -96,6 +103,7 @@ class Planner(Lgr2Node):
                 return
             goal = np.array([self._bin[0], self._bin[1], ws.BIN_GOAL_Z])
         self.core.set_goal(goal, tol)
+        self._show_markers(None)
         self.status(
             "goal",
             f"goal {np.round(goal, 4).tolist()} tolerance {tol:g}",
@@ -118,6 +126,7 @@ class Planner(Lgr2Node):
         if step is None:
             return
         self.pub.publish(convert.point_to_msg(data.Point(s.stamp_ns, step.subgoal)))
+        self._show_markers(step.subgoal, s.stamp_ns)
         if step.success:
             self.status(
                 "success",
@@ -125,6 +134,13 @@ class Planner(Lgr2Node):
                 distance=f"{step.distance:.4f}",
                 stamp_ns=s.stamp_ns,
             )
+
+    def _show_markers(self, subgoal: np.ndarray | None, stamp_ns: int | None = None) -> None:
+        """g* and the subgoal on /lgr2/markers, when they differ from what was last sent."""
+        stamp = self.now_ns() if stamp_ns is None else stamp_ns
+        shown = self.markers.update(self.core.goal, self.core.tolerance, subgoal, stamp)
+        if shown is not None:
+            self.markers_pub.publish(convert.markers_to_msg(shown))
 
 
 def main(args: list[str] | None = None) -> int:

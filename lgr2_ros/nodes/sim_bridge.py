@@ -10,6 +10,8 @@ still when none arrived within ``cmd_timeout`` (what an arm driver does). mode
 ``lockstep``: one step per command answering the pending tick (equal stamps), so runs are
 deterministic and as fast as the graph; the pending tick (with its camera frame, if it has
 one) is re-sent every ``lockstep_resend`` s of wall time while nobody answers.
+/lgr2/markers (maze walls and gates, bin, recent gripper and block paths; ``delete_all``
+first after a reset) goes out every ``markers.PUBLISH_PERIOD_S`` of wall time while ticks come.
 Services: /lgr2/sim/reset (Trigger, uses parameter ``seed`` then increments it; the
 answer's message is the episode JSON), /lgr2/sim/pause (SetBool). ``rt_priority`` > 0 runs
 it under SCHED_FIFO, as an arm driver runs.
@@ -27,9 +29,11 @@ from std_srvs.srv import SetBool, Trigger
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_publisher, for_topic
+from lgr2_ros.graph import markers
 from lgr2_ros.graph.bridge import LatencyMeter, LockstepGate, SimBridgeCore
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.maze_layout import MazeLayout
 
 
 class SimBridge(Lgr2Node):
@@ -52,6 +56,8 @@ class SimBridge(Lgr2Node):
         self._last_cmd: tuple[float, np.ndarray] | None = None
         self._grip = 1.0
         self._ticks = 0
+        self.scene = markers.SceneMarkers()
+        self._markers_at = 0.0
         p = {
             n: self.create_publisher(m, n, for_publisher(n))
             for n, m in (
@@ -66,6 +72,7 @@ class SimBridge(Lgr2Node):
                 (names.COLOR_IMAGE, convert.Image),
                 (names.DEPTH_IMAGE, convert.Image),
                 (names.CAMERA_INFO, convert.CameraInfo),
+                (names.MARKERS, convert.MarkerArray),
             )
         }
         self.pub = p
@@ -107,6 +114,10 @@ class SimBridge(Lgr2Node):
             )
         pos, quat = self.core.camera_pose()
         self.pub[names.CAMERA_POSE].publish(convert.pose_to_msg(data.Pose(stamp, pos, quat)))
+        layout = MazeLayout.from_dict(ep["layout"]) if "layout" in ep else None
+        scene = self.scene.reset(layout, stamp, self.core.snapshot().bin_pos)
+        self.pub[names.MARKERS].publish(convert.markers_to_msg(scene))
+        self._markers_at = time.monotonic()
         self._unpublished = True
         if not self.paused:
             self._publish_tick()
@@ -159,6 +170,14 @@ class SimBridge(Lgr2Node):
         self._unpublished = False
         if not resend:
             self._ticks += 1
+            self._publish_markers(s)
+
+    def _publish_markers(self, s) -> None:
+        self.scene.tick(s.ee, s.object_pos, s.bin_pos)
+        now = time.monotonic()
+        if now - self._markers_at >= markers.PUBLISH_PERIOD_S:
+            self._markers_at = now
+            self.pub[names.MARKERS].publish(convert.markers_to_msg(self.scene.markers(s.stamp_ns)))
 
     def _publish_camera(self, t: int) -> None:
         rgb, depth_mm, info = self.core.render()
