@@ -13,3 +13,13 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+@pytest.fixture()
+def procs(tmp_path):
+    """Node processes of a test (tests/ros_helpers.py), all stopped when it ends."""
+    from ros_helpers import Processes
+
+    ps = Processes(tmp_path)
+    yield ps
+    ps.stop_all()

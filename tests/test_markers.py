@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from ros_helpers import ROOT, Probe, Processes, wait_for
+from ros_helpers import ROOT, Probe, wait_for
 
 from lgr2_msgs_py import convert, names
 from lgr2_ros.graph import markers as mk
@@ -204,11 +204,6 @@ def test_foxglove_layout_parses_with_a_3d_panel_on_markers_and_an_image_panel() 
 
 
 # -- real DDS --------------------------------------------------------------------------------
-@pytest.fixture()
-def procs(tmp_path):
-    ps = Processes(tmp_path)
-    yield ps
-    ps.stop_all()
 
 
 def test_a_running_bridge_and_planner_publish_the_scene_paths_and_the_goal_sphere(procs) -> None:

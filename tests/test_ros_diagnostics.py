@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from ros_helpers import Probe, Processes, wait_for
+from ros_helpers import Probe, wait_for
 
 from lgr2_msgs_py import convert, data, names
 
@@ -16,13 +16,6 @@ def probe():
     p.listen(names.DIAGNOSTICS, convert.DiagnosticArray)
     yield p
     p.close()
-
-
-@pytest.fixture()
-def procs(tmp_path):
-    ps = Processes(tmp_path)
-    yield ps
-    ps.stop_all()
 
 
 def _parts(probe: Probe, since: float = 0.0) -> dict[str, list[data.Diagnostic]]:

@@ -24,13 +24,6 @@ def probe():
     p.close()
 
 
-@pytest.fixture()
-def procs(tmp_path):
-    ps = Processes(tmp_path)
-    yield ps
-    ps.stop_all()
-
-
 def _bringup(tmp_path, *extra: str, timeout: float = 90) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "lgr2_ros.cli", "bringup", *extra, "--log-dir", str(tmp_path / "logs")],

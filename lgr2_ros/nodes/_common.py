@@ -87,7 +87,9 @@ class Lgr2Node(Node):
     its own (a hidden helper node ``_<name>_parameters`` holds them), so they stay out of the
     control path's wait set. A set runs on that thread: parameters a node reads at start-up
     are read-only; the live ones (the controller's limits, the bridge's seed, ...) are applied
-    by the node's set-parameters callbacks.
+    by the node's set-parameters callbacks. The thread starts with ``serve()``, once the node is
+    fully built (``main_of`` calls it), so no outside set lands between a subclass's start-up
+    work (the bridge's first reset, which sets its seed) and the end of its ``__init__``.
 
     No publisher or subscription gets rclpy's default QoS-event handlers
     (two per endpoint, each walked by the executor on every wait: lockstep 201 -> 271 ticks/s
@@ -150,7 +152,11 @@ class Lgr2Node(Node):
         self._param_thread = threading.Thread(
             target=self._spin_parameters, name=f"{self.get_name()}_parameters", daemon=True
         )
-        self._param_thread.start()
+
+    def serve(self) -> None:
+        """Start serving the parameter services and /diagnostics (once the node is fully built)."""
+        if self._param_thread.ident is None:  # never started
+            self._param_thread.start()
 
     def _spin_parameters(self) -> None:
         with contextlib.suppress(ExternalShutdownException, RuntimeError):  # the context shuts down
@@ -160,7 +166,8 @@ class Lgr2Node(Node):
         host = getattr(self, "_param_host", None)
         if host is not None:
             self._param_executor.shutdown(timeout_sec=1.0)
-            self._param_thread.join(timeout=1.0)
+            if self._param_thread.ident is not None:  # started by serve()
+                self._param_thread.join(timeout=1.0)
             host.destroy_node()
             self._param_host = None
         super().destroy_node()
@@ -331,6 +338,8 @@ def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
+        if isinstance(node, Lgr2Node):
+            node.serve()
         # The start-up heap (imports, models) lives as long as the process: keeping it out of
         # the collector's full scans removes their pauses from the control loop's latency.
         gc.freeze()

@@ -73,6 +73,7 @@ class RosGraphEnv(gym.Env):
         if self._own_context:
             rclpy.init()
         self.node = _AdapterNode(task, timeout)
+        self.node.serve()
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self._spin = threading.Thread(target=self.executor.spin, daemon=True)
@@ -101,10 +102,6 @@ class RosGraphEnv(gym.Env):
             raise ValueError("reset options do not travel over the graph; use the bridge's seed")
         super().reset(seed=seed)
         if seed is not None:
-            if self.node.latest is None:
-                # The bridge serves its parameters before its start-up reset, which sets its
-                # seed too: a seed set before the bridge's first tick could be overwritten.
-                self._wait_tick(-1)
             self.node.sim.set_parameters({"seed": int(seed)})
         before = self.node.latest.stamp_ns if self.node.latest is not None else -1
         ep = self.node.sim.reset()
