@@ -131,31 +131,23 @@ def maze_markers(layout: MazeLayout, stamp_ns: int = 0) -> list[Marker]:
     for r in range(layout.height):
         for c in range(layout.width):
             x, y = (float(v) for v in layout.cell_center(r, c))
-            cell_id = r * layout.width + c
             if grid[r, c]:
-                out.append(
-                    Marker(
-                        WALL_NS,
-                        cell_id,
-                        "cube",
-                        position=(x, y, ws.TABLE_TOP_Z + 0.5 * WALL_HEIGHT),
-                        scale=(sx, sy, WALL_HEIGHT),
-                        color=WALL_RGBA,
-                        stamp_ns=stamp_ns,
-                    )
-                )
+                ns, height, rgba = WALL_NS, WALL_HEIGHT, WALL_RGBA
             elif layout.is_gate(r, c):
-                out.append(
-                    Marker(
-                        GATE_NS,
-                        cell_id,
-                        "cube",
-                        position=(x, y, ws.TABLE_TOP_Z + 0.5 * GATE_THICKNESS),
-                        scale=(sx, sy, GATE_THICKNESS),
-                        color=GATE_RGBA,
-                        stamp_ns=stamp_ns,
-                    )
+                ns, height, rgba = GATE_NS, GATE_THICKNESS, GATE_RGBA
+            else:
+                continue
+            out.append(
+                Marker(
+                    ns,
+                    r * layout.width + c,
+                    "cube",
+                    position=(x, y, ws.TABLE_TOP_Z + 0.5 * height),
+                    scale=(sx, sy, height),
+                    color=rgba,
+                    stamp_ns=stamp_ns,
                 )
+            )
     return out
 
 
