@@ -133,3 +133,23 @@ def test_trainer_starts_training_episodes_only(tmp_path: Path) -> None:
     demo = torch.load(tmp_path / "policy" / "demonstration.pt", weights_only=True)
     assert demo["action"].shape == (49, 4)
     load_policy(tmp_path / "policy", env=make_env("pick_place"), task="pick_place")
+
+
+def test_kitchen_states_restore_the_arm_its_target_and_the_devices() -> None:
+    env = make_env("kitchen")
+    demo = collect_demonstrations(env, 1, seed=3, record_states=True)[0]
+    layout = env.unwrapped.obs_layout
+    ee, target = slice(*layout["ee_pos"]), slice(*layout["ee_target"])
+    t = demo.steps // 2  # the microwave open, the knob being turned
+    obs, _ = env.reset(seed=7, options={"state": demo.states[t]})
+    np.testing.assert_allclose(obs["achieved_goal"], demo.ag[t], atol=1e-9)
+    # a step's site position is from its last substep's start, a restored one from the state: 2 ms apart
+    np.testing.assert_allclose(obs["observation"][ee], demo.obs[t][ee], atol=1e-4)
+    np.testing.assert_allclose(obs["observation"][target], demo.obs[t][target], atol=1e-9)
+    for a in demo.action[t : t + 5]:
+        obs, *_ = env.step(a)
+    # that 2 ms offset moves the first target a little; the knob is in contact: within 1 mm, 0.01 rad
+    np.testing.assert_allclose(obs["observation"][ee], demo.obs[t + 5][ee], atol=1e-3)
+    np.testing.assert_allclose(obs["achieved_goal"], demo.ag[t + 5], atol=1e-2)
+    with pytest.raises(ValueError, match="finite numbers from kitchen"):
+        env.reset(options={"state": demo.states[t][:-1]})

@@ -34,6 +34,7 @@ from gymnasium_robotics.envs.franka_kitchen.franka_env import FrankaRobot
 from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS
 
 from lgr2_ros.envs.camera import D435_FOVY_DEG, CameraRenderMixin, RealSenseCamera
+from lgr2_ros.envs.fetch_frame import SIM_STATE, sim_state
 from lgr2_ros.world.tasks import TASKS
 
 KITCHEN_MODEL = "../assets/kitchen_franka/kitchen_assets/kitchen_env_model.xml"
@@ -118,6 +119,8 @@ class KitchenEnv(CameraRenderMixin, GoalEnv, EzPickle):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 12}
     task_name = "kitchen"
+    # reset(options={"state": ...}) restores a state from ``sim_state()`` (demonstration starts)
+    accepts_start_state: ClassVar[bool] = True
     goal_layout: ClassVar[str] = "joint values [microwave hinge, bottom knob, bottom burner slide]"
 
     def __init__(
@@ -265,8 +268,31 @@ class KitchenEnv(CameraRenderMixin, GoalEnv, EzPickle):
         self.data.ctrl[:N_ROBOT] = qpos[:N_ROBOT]
         self._ee_target = self.data.site_xpos[self._ee_site].copy()
         self._q_goal = qpos[:ARM_DOF].copy()
+        if (options or {}).get("state") is not None:
+            self._restore(options["state"])
         obs = self._get_obs()
         return obs, self._info(obs)
+
+    def sim_state(self) -> np.ndarray:
+        """MuJoCo's integration state, then the end-effector target (3) and the IK's joint goal (7).
+
+        The last two are the Cartesian controller's memory: without them a restored episode's
+        first action would move from the wrong target and warm-start the IK on another branch.
+        """
+        return np.concatenate([sim_state(self.model, self.data), self._ee_target, self._q_goal])
+
+    def _restore(self, state: Any) -> None:
+        s = np.asarray(state, dtype=np.float64).reshape(-1)
+        size = mujoco.mj_stateSize(self.model, SIM_STATE)
+        if s.shape != (size + 3 + ARM_DOF,) or not np.all(np.isfinite(s)):
+            raise ValueError(
+                f"state must be {size + 3 + ARM_DOF} finite numbers from kitchen's sim_state(), "
+                f"got shape {np.shape(state)}"
+            )
+        mujoco.mj_setState(self.model, self.data, s[:size], SIM_STATE)
+        mujoco.mj_forward(self.model, self.data)
+        self._ee_target = s[size : size + 3].copy()
+        self._q_goal = s[size + 3 :].copy()
 
     def _solve_ik(self, target: np.ndarray) -> np.ndarray:
         """Joint goal that puts the end-effector at ``target`` with its start orientation.
