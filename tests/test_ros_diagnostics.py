@@ -98,6 +98,29 @@ def test_a_foreign_publisher_of_the_wrong_type_or_qos_is_a_warn_of_the_controlle
     )
 
 
+def test_the_language_node_counts_its_instructions_by_outcome(probe, procs) -> None:
+    procs.node("language", task="pick_place")
+    wait_for(lambda: "language" in _parts(probe), 60, "the language node's diagnostics")
+    say = probe.publisher(names.INSTRUCTION, convert.String)
+    wait_for(lambda: say.get_subscription_count() > 0, 10, "the language node's subscription")
+    say.publish(convert.string_msg("hold the block at x 1.3 y 0.8 z 0.6"))
+
+    def counted(accepted: str, received: str) -> data.Diagnostic | None:
+        d = _latest(_parts(probe).get("language", []), "translation")
+        return (
+            d
+            if d is not None and (d.values["accepted"], d.values["received"]) == (accepted, received)
+            else None
+        )
+
+    wait_for(lambda: counted("1", "1"), 10, "the instruction accepted")
+    say.publish(convert.string_msg("x" * (names.MAX_INSTRUCTION_BYTES + 1)))  # a newer one preempts: wait
+    part = wait_for(lambda: counted("1", "2"), 10, "the oversized one counted")
+    assert part.name == "language: translation" and part.level == data.OK
+    assert part.values["rejected"] == "1" and part.values["preempted"] == "0"
+    assert part.values["backend"] == "rules" and float(part.values["last_translation_ms"]) > 0
+
+
 def test_the_parts_are_plain_data_built_without_ros() -> None:
     from lgr2_ros.graph import diagnostics as diag
 
@@ -116,5 +139,11 @@ def test_the_parts_are_plain_data_built_without_ros() -> None:
     ]
     problems = diag.contract_problems(names.SUBGOAL, "geometry_msgs/msg/PointStamped", peers)
     assert len(problems) == 2 and "/probe publishes std_msgs/msg/String" in problems[0]
+    work = diag.work_part("language", "translation", {"received": 2, "rejected": 1}, {"backend": "rules"})
+    assert work.message == "2 received, 1 rejected" and work.values == {
+        "received": "2",
+        "rejected": "1",
+        "backend": "rules",
+    }
     part = diag.contract_part("controller", 3, problems)
     assert part.level == data.WARN and part.name == "controller: contract" and part.values["problems"] == "2"

@@ -7,6 +7,8 @@ Parts, each a ``data.Diagnostic`` named "<node>: <part>" with the node as hardwa
   has ticked before but not in the last period.
 - ``input``: the last rejected input (the last ``bad_input``/``rejected``/``bad_command``
   status event's message); WARN when one came in the last period.
+- a node's own work part where it has no loop (the language node's ``translation``: counts of
+  instructions by outcome and the last translation's duration).
 - ``contract``: foreign publishers on the topics the node subscribes to whose type differs
   from the contract's or whose reliability/durability cannot match the subscription; WARN
   naming each problem.
@@ -89,3 +91,17 @@ def contract_part(node: str, topics: int, problems: list[str]) -> data.Diagnosti
     if problems:
         return data.Diagnostic(f"{node}: contract", data.WARN, "; ".join(problems), node, values)
     return data.Diagnostic(f"{node}: contract", data.OK, "every publisher matches the contract", node, values)
+
+
+def work_part(
+    node: str, part: str, counts: dict[str, int], values: dict[str, str] | None = None
+) -> data.Diagnostic:
+    """A node's work in counts (e.g. instructions accepted / rejected), OK: refusals show in ``input``."""
+    summary = ", ".join(f"{n} {k}" for k, n in counts.items())
+    return data.Diagnostic(
+        f"{node}: {part}",
+        data.OK,
+        summary,
+        node,
+        {**{k: str(n) for k, n in counts.items()}, **(values or {})},
+    )

@@ -99,8 +99,9 @@ class Lgr2Node(Node):
     Every ``DIAGNOSTICS_PERIOD`` s the node publishes a diagnostic_msgs/DiagnosticArray on
     /diagnostics (see lgr2_ros.graph.diagnostics), from a timer on the parameter thread, so
     it never waits behind a tick. ``diagnostics()`` is the hook: a node extends its list,
-    ``loop_values()`` adds values to the ``loop`` part. A node ticks by calling ``tick()``
-    (StateInputs does, per assembled snapshot) or by counting in an int ``_ticks`` (the bridge).
+    ``loop_values()`` adds values to the ``loop`` part. A node with a loop calls
+    ``start_ticking()`` once and ``tick()`` per tick (StateInputs per assembled snapshot, the
+    bridge per published tick).
     """
 
     QOS_AUDIT_PERIOD = 5.0
@@ -221,20 +222,11 @@ class Lgr2Node(Node):
 
     def tick_total(self) -> int | None:
         """Ticks so far; None for a node that does not tick (no ``loop`` part)."""
-        if self._tick_count is not None:
-            return self._tick_count
-        own = getattr(self, "_ticks", None)  # the bridge counts its published ticks itself
-        return own if isinstance(own, int) and not isinstance(own, bool) else None
+        return self._tick_count
 
     def loop_values(self) -> dict[str, str]:
-        """Extra values of the ``loop`` part; the bridge's command latency where it measures it."""
-        meter = getattr(self, "latency", None)
-        if meter is None or not hasattr(meter, "percentiles_ms"):
-            return {}
-        p = meter.percentiles_ms()
-        if not p:
-            return {"latency_ms_p99": "", "latency_samples": "0"}
-        return {"latency_ms_p99": f"{p['latency_ms_p99']:.3f}", "latency_samples": str(p["latency_samples"])}
+        """Extra values of the ``loop`` part (a node with more to say overrides this)."""
+        return {}
 
     def diagnostics(self) -> list[data.Diagnostic]:
         """This period's parts: ``loop`` (if the node ticks), ``input`` and ``contract``."""

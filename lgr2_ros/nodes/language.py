@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import json
 import threading
+import time
+from collections import Counter
 
 from geometry_msgs.msg import PointStamped
 from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
+from lgr2_ros.graph import diagnostics as diag
 from lgr2_ros.language import TranslationError, translate
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.world.maze_layout import MazeLayout
@@ -29,12 +32,25 @@ class Language(Lgr2Node):
         self.layout: MazeLayout | None = None
         self._seq = 0
         self._lock = threading.Lock()
+        self._outcomes: Counter[str] = Counter()
+        self._last_ms: float | None = None
         self.params_pub = self.create_publisher(String, names.REWARD_PARAMS, for_topic(names.REWARD_PARAMS))
         self.goal_pub = self.create_publisher(PointStamped, names.GOAL, for_topic(names.GOAL))
         self.create_subscription(
             String, names.INSTRUCTION, self._on_instruction, for_topic(names.INSTRUCTION)
         )
         self.create_subscription(String, names.MAZE_LAYOUT, self._on_layout, for_topic(names.MAZE_LAYOUT))
+
+    def diagnostics(self) -> list[data.Diagnostic]:
+        """Adds ``translation``: instructions by outcome, the backend, the last translation's time."""
+        with self._lock:
+            counts = {k: self._outcomes[k] for k in ("received", "accepted", "rejected", "preempted")}
+            last = self._last_ms
+        values = {"backend": self.backend, "last_translation_ms": "" if last is None else f"{last:.1f}"}
+        return [*super().diagnostics(), diag.work_part(self.get_name(), "translation", counts, values)]
+
+    def _outcome(self, kind: str) -> None:
+        self._outcomes[kind] += 1  # under self._lock
 
     def _on_layout(self, msg: String) -> None:
         try:
@@ -46,9 +62,11 @@ class Language(Lgr2Node):
         with self._lock:
             self._seq += 1
             seq = self._seq
+            self._outcome("received")
         size = len(msg.data.encode("utf-8", "surrogatepass"))
         if size > names.MAX_INSTRUCTION_BYTES:
             with self._lock:
+                self._outcome("rejected")
                 self.status(
                     "rejected",
                     f"the instruction is {size} bytes long; the limit is {names.MAX_INSTRUCTION_BYTES}",
@@ -61,17 +79,23 @@ class Language(Lgr2Node):
         threading.Thread(target=self._translate, args=(seq, msg.data), daemon=True).start()
 
     def _translate(self, seq: int, text: str) -> None:
+        t0 = time.monotonic()
         try:
             params = translate(self.task, text, self.backend, layout=self.layout)
         except TranslationError as e:
             with self._lock:
+                self._last_ms = 1e3 * (time.monotonic() - t0)
+                self._outcome("rejected")
                 if seq == self._seq:
                     self.status("rejected", str(e), level=1, instruction=text, reason=type(e).__name__)
             return
         with self._lock:
+            self._last_ms = 1e3 * (time.monotonic() - t0)
             if seq != self._seq:
+                self._outcome("preempted")
                 self.status("preempted", "a newer instruction arrived first", instruction=text)
                 return
+            self._outcome("accepted")
             self.params_pub.publish(convert.string_msg(params.to_json()))
             goal = params.goal if params.goal_source == "instruction" else None
             if goal is not None:

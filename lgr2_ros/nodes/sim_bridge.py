@@ -55,7 +55,7 @@ class SimBridge(Lgr2Node):
         self._unpublished = True
         self._last_cmd: tuple[float, np.ndarray] | None = None
         self._grip = 1.0
-        self._ticks = 0
+        self.start_ticking()
         self.scene = markers.SceneMarkers()
         self._markers_at = 0.0
         p = {
@@ -169,7 +169,7 @@ class SimBridge(Lgr2Node):
         self.pub[names.EE_POSE].publish(convert.pose_to_msg(data.Pose(t, s.ee)))
         self._unpublished = False
         if not resend:
-            self._ticks += 1
+            self.tick()
             self._publish_markers(s)
 
     def _publish_markers(self, s) -> None:
@@ -232,15 +232,22 @@ class SimBridge(Lgr2Node):
         wall = time.monotonic() - self._t0
         self.status(
             "stats",
-            f"{self._ticks} ticks in {wall:.1f} s",
+            f"{self.tick_total()} ticks in {wall:.1f} s",
             log=False,
             mode=self.mode,
-            ticks=self._ticks,
+            ticks=self.tick_total(),
             wall_s=f"{wall:.3f}",
             steps=self.core.steps,
             latency_ms_window=",".join(f"{x:.3f}" for x in self.latency.window_ms()),
             **{k: f"{v:.4f}" for k, v in self.latency.percentiles_ms().items()},
         )
+
+    def loop_values(self) -> dict[str, str]:
+        """The command latency (state tick out -> its command in) beside the tick rate."""
+        p = self.latency.percentiles_ms()
+        if not p:
+            return {"latency_ms_p99": "", "latency_samples": "0"}
+        return {"latency_ms_p99": f"{p['latency_ms_p99']:.3f}", "latency_samples": str(p["latency_samples"])}
 
     def close(self) -> None:
         self.core.close()
