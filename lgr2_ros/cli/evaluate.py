@@ -37,6 +37,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="pass every action through the controller node's default speed/acceleration limits",
     )
     parser.add_argument(
+        "--sim-to-real",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="give the episodes a camera's faults or randomized dynamics (repeatable; the options of "
+        "lgr2_ros.envs.sim_to_real, as the config's sim_to_real mapping), e.g. block_noise_m=0.006",
+    )
+    parser.add_argument(
         "--through-ros",
         action="store_true",
         help="run the episodes through a lockstep sim_bridge it starts (observations as deployed)",
@@ -45,12 +53,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lgr2_ros.envs import make as make_env
+    from lgr2_ros.envs.sim_to_real import SimToReal, SimToRealOptions
     from lgr2_ros.rl.algos.registry import load_policy
+    from lgr2_ros.rl.core.config import parse_overrides
     from lgr2_ros.rl.core.evaluation import evaluate
     from lgr2_ros.rl.core.policy_io import PolicyLoadError, read_metadata
     from lgr2_ros.rl.core.records import dumps, policy_identity
     from lgr2_ros.rl.core.reward_task import load_reward_params
 
+    if args.through_ros and args.sim_to_real:
+        print(
+            "lgr2 evaluate: --sim-to-real models the camera in-process; through the graph run perception "
+            "instead (lgr2 bringup --perception --poses perceived)",
+            file=sys.stderr,
+        )
+        return 2
     if args.through_ros and args.reward_params:
         print(
             "lgr2 evaluate: --reward-params sets the goal by a reset option, which does not travel "
@@ -68,6 +85,9 @@ def run(args: argparse.Namespace) -> int:
             env = graph_env(task)
         else:
             env = make_env(task)
+        faults = parse_overrides(args.sim_to_real)
+        if faults:
+            env = SimToReal(env, SimToRealOptions.from_dict(faults))
         policy = load_policy(args.policy, env=env, task=task)
         if args.controller_limits:
             from lgr2_ros.control.limits import LimitedPolicy
@@ -82,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         env.close()
     limits = {"controller_limits": True} if args.controller_limits else {}
+    if faults:
+        limits["sim_to_real"] = faults
     sha = policy_identity(args.policy)["policy_sha256"]  # which policy ran, to the byte
     ran = {"policy": str(args.policy), "task": task, "algorithm": meta["algorithm"], "policy_sha256": sha}
     print(dumps({**ran, **limits, **result}))

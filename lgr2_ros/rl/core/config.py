@@ -84,6 +84,8 @@ class Config:
     compile: bool = False
     # the algorithm's own options (rl.algos.options: one typed dataclass per algorithm), kept in checkpoints
     extra: dict = field(default_factory=dict)
+    # training episodes see the block as a camera does, with randomized dynamics (envs.sim_to_real)
+    sim_to_real: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -228,6 +230,10 @@ def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
         raise ValueError(f"polyak must be in [0, 1], got {values['polyak']!r}")
     if not 0.0 <= float(values.get("demo_start_prob", 0.0)) <= 1.0:
         raise ValueError(f"demo_start_prob must be in [0, 1], got {values['demo_start_prob']!r}")
+    if values.get("sim_to_real"):
+        from lgr2_ros.envs.sim_to_real import SimToRealOptions
+
+        SimToRealOptions.from_dict(values["sim_to_real"])
     if values.get("obs_encoding", "raw") not in ENCODINGS:
         raise ValueError(f"obs_encoding must be one of {list(ENCODINGS)}, got {values['obs_encoding']!r}")
     if values.get("bf16", "auto") not in (True, False, "auto"):
@@ -258,6 +264,13 @@ def load_config(path: str | Path, preset: str | None = None) -> Config:
         return make_config(base, data)
     except ValueError as e:
         raise ValueError(f"{path}: {e}") from None
+
+
+def changed_keys(saved: dict, cfg: Config) -> set[str]:
+    """The keys whose value in ``cfg`` differs from a saved config's; a key the saved config
+    lacks (written before the key existed) counts as its default."""
+    defaults = Config().to_dict()
+    return {k for k, v in cfg.to_dict().items() if saved.get(k, defaults[k]) != v}
 
 
 def save_config(cfg: Config, path: str | Path) -> None:

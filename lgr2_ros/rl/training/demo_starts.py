@@ -59,8 +59,11 @@ def _check_startable(env: gym.Env) -> None:
         raise ValueError(f"{name} cannot start episodes from a recorded simulator state (demo_start_prob)")
 
 
-def demo_starts(env: gym.Env, episodes: int, seed: int, prob: float) -> DemoStarts:
-    """``env`` starting from the states of the demonstrations an algorithm seeded with ``seed`` gets."""
+def demo_starts(
+    env: gym.Env, episodes: int, seed: int, prob: float, into: gym.Env | None = None
+) -> DemoStarts:
+    """``into`` (``env`` by default, or a wrapper of it) starting from the states of the
+    demonstrations an algorithm seeded with ``seed`` gets, recorded on ``env`` itself."""
     _check_startable(env)
     demos = collect_demonstrations(env, episodes, seed, record_states=True)
-    return DemoStarts(env, np.concatenate([d.states for d in demos]), prob)
+    return DemoStarts(env if into is None else into, np.concatenate([d.states for d in demos]), prob)

@@ -49,7 +49,7 @@ from tqdm import tqdm
 
 from lgr2_ros.rl.algos.options import parse_options
 from lgr2_ros.rl.algos.registry import ALGORITHMS, algorithm_class
-from lgr2_ros.rl.core.config import PRESETS, Config, make_config, parse_overrides
+from lgr2_ros.rl.core.config import PRESETS, Config, changed_keys, make_config, parse_overrides
 from lgr2_ros.rl.training.trainer import METRICS_CSV, RESUMABLE_CHANGES
 from lgr2_ros.world.tasks import spec as task_spec
 
@@ -290,8 +290,7 @@ def is_finished(run: Run, folder: Path, cfg: Config | None = None) -> bool:
         saved = yaml.safe_load((folder / "config.yaml").read_text()) or {}
     except OSError:
         return False
-    wanted = (cfg or run.config()).to_dict()
-    return not {k for k, v in wanted.items() if saved.get(k) != v} - RESUMABLE_CHANGES
+    return not changed_keys(saved, cfg or run.config()) - RESUMABLE_CHANGES
 
 
 def _write_json(path: Path, data: dict) -> None:

@@ -27,10 +27,11 @@ import torch
 from tqdm import tqdm
 
 from lgr2_ros.envs import make as make_env
+from lgr2_ros.envs.sim_to_real import SimToReal, SimToRealOptions
 from lgr2_ros.rl.algos.base import Algorithm
 from lgr2_ros.rl.algos.registry import algorithm_class
 from lgr2_ros.rl.core.allocator import tune_allocator
-from lgr2_ros.rl.core.config import Config, save_config
+from lgr2_ros.rl.core.config import Config, changed_keys, save_config
 from lgr2_ros.rl.core.evaluation import evaluate
 from lgr2_ros.rl.core.seeds import EVAL_SEED
 from lgr2_ros.rl.training.demo_starts import DemoStarts, demo_starts
@@ -86,8 +87,12 @@ class Trainer:
         self.algo: Algorithm = algorithm_class(algo)(self.env, task, cfg, seed)
         # training episodes only; evaluation and the algorithm's own demonstrations start as usual
         self.train_env: gym.Env = self.env
+        if cfg.sim_to_real:
+            self.train_env = SimToReal(self.env, SimToRealOptions.from_dict(cfg.sim_to_real))
         if cfg.demo_start_prob > 0:
-            self.train_env = demo_starts(self.env, max(1, cfg.demo_episodes), seed, cfg.demo_start_prob)
+            self.train_env = demo_starts(
+                self.env, max(1, cfg.demo_episodes), seed, cfg.demo_start_prob, into=self.train_env
+            )
         self.counters = {
             "steps": 0,
             "episodes": 0,
@@ -141,7 +146,7 @@ class Trainer:
                     f"{self.out / CHECKPOINT} is a run with {key}={ckpt[key]!r}, not {mine!r}; "
                     "use another --out"
                 )
-        changed = {k for k, v in self.cfg.to_dict().items() if ckpt["config"].get(k) != v} - RESUMABLE_CHANGES
+        changed = changed_keys(ckpt["config"], self.cfg) - RESUMABLE_CHANGES
         if changed:
             raise ValueError(
                 f"{self.out / CHECKPOINT} was trained with different settings for {sorted(changed)}"
