@@ -86,6 +86,14 @@ def test_a_hidden_block_keeps_its_last_estimate_and_reads_no_angular_velocity() 
         np.testing.assert_array_equal(o["observation"][LAY["block_linvel"]], 0.0)
 
 
+def test_a_hidden_block_can_move_with_the_gripper() -> None:
+    opts = SimToRealOptions(occlusion_radius_m=1.0, hidden_follows_gripper=True)
+    _, seen, truth, _ = _episode(opts, steps=15)
+    offset = truth[0] - seen[0]["observation"][LAY["gripper_pos"]]
+    for o in seen:
+        np.testing.assert_allclose(o["observation"][LAY["block_rel_gripper"]], offset, atol=1e-12)
+
+
 def test_velocities_are_finite_differences_or_fixed() -> None:
     env, seen, _, _ = _episode(SimToRealOptions(latency_ticks=1), steps=10)
     for prev, o in itertools.pairwise(seen[1:]):

@@ -3,7 +3,8 @@
 On the ROS graph with ``poses: perceived`` a policy sees the block through the camera: a
 position only (perception fits no orientation, so the block's angular velocity reads 0),
 updated at the camera rate, some ticks late, off by a few millimetres (more with the gripper
-near the block), held at its last value while the fingers hide it, and seen through a camera
+near the block), held at its last value while the fingers hide it (or moved with the gripper, as perception's
+tracker does), and seen through a camera
 whose extrinsics carry a hand-eye calibration's error. ``SimToReal`` gives an environment's
 observations the same faults, and randomizes the dynamics a real arm differs in (block mass
 and friction, servo gains, control-period jitter), so a policy can be trained for them
@@ -43,6 +44,7 @@ class SimToRealOptions:
     block_bias_near_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # mean error, gripper near (xyz)
     near_m: float = 0.06
     occlusion_radius_m: float = 0.0  # the estimate holds while the gripper is this close (0: never)
+    hidden_follows_gripper: bool = False  # a hidden block moves with the gripper (perception's tracker)
     bin_noise_m: float = 0.0  # per-axis std of the bin estimate's error
     zero_block_angvel: bool = False  # perception gives no orientation: angular velocity reads 0
     extrinsics_m: float = 0.0  # per-episode std of the camera position error (per axis)
@@ -156,6 +158,7 @@ class SimToReal(gym.Wrapper):
         self._history: deque[np.ndarray] = deque(maxlen=options.latency_ticks + 1)
         self._tick = 0
         self._estimate = np.zeros(3)
+        self._offset = np.zeros(3)  # estimate - gripper at the last camera estimate
         self._bin_estimate = np.zeros(3)
         self._previous: np.ndarray | None = None  # the last observation handed out (finite differences)
         self._camera = (np.eye(3), np.zeros(3), np.zeros(3))  # rotation error, camera position, shift
@@ -219,9 +222,12 @@ class SimToReal(gym.Wrapper):
             std = o.block_noise_near_m if near else o.block_noise_m
             bias = np.asarray(o.block_bias_near_m) if near else np.zeros(3)
             self._estimate = self._seen(self._history[0]) + bias + self._rng.normal(0.0, std, 3)
-            if "bin_pos" in lay:
-                truth = x[lay["bin_pos"]]
-                self._bin_estimate = self._seen(truth) + self._rng.normal(0.0, o.bin_noise_m, 3)
+            self._offset = self._estimate - grip
+        elif hidden and o.hidden_follows_gripper:
+            self._estimate = grip + self._offset
+        if (first or self._tick % o.camera_every == 0) and "bin_pos" in lay:
+            truth = x[lay["bin_pos"]]
+            self._bin_estimate = self._seen(truth) + self._rng.normal(0.0, o.bin_noise_m, 3)
         x[lay["block_pos"]] = self._estimate
         x[lay["block_rel_gripper"]] = self._estimate - grip
         if "bin_pos" in lay:
