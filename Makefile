@@ -6,12 +6,14 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint bench clean
 
-$(STAMP): requirements.txt setup.py setup.cfg scripts/system_deps.sh
-	bash scripts/system_deps.sh
+$(STAMP): requirements.txt setup.py setup.cfg scripts/system_deps.sh scripts/build_tf2_msgs.sh \
+		$(wildcard msgs/tf2_msgs/*.* msgs/tf2_msgs/msg/*)
+	PYTHON=$(PYTHON) bash scripts/system_deps.sh
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -r requirements.txt
 	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
+	bash scripts/build_tf2_msgs.sh $(BIN)/python
 	touch $(STAMP)
 
 # The main job: every task with its scripted expert (one PNG per task), then the whole ROS

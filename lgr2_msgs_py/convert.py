@@ -12,11 +12,20 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, PoseStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, TransformStamped, TwistStamped
+from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Header, String
+from std_msgs.msg import Float64MultiArray, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
+
+try:
+    from tf2_msgs.msg import TFMessage
+except ImportError as e:  # no ros-jazzy wheel has it: the set-up builds it (docs/ros.md)
+    raise ImportError(
+        "tf2_msgs is not installed: `bash scripts/build_tf2_msgs.sh .venv/bin/python` builds it into "
+        "the virtual environment (make does it), or source a ROS 2 Jazzy install"
+    ) from e
 
 from lgr2_msgs_py import data
 from lgr2_msgs_py.names import COMMAND_LABELS, DEPTH_ENCODING, FINGER_LABELS, STATUS_EVENT_KEY
@@ -99,6 +108,94 @@ def gripper_state_from_msg(m: JointState) -> data.GripperState:
     if tuple(m.name) != FINGER_LABELS or len(m.position) != 2:
         raise ValueError(f"gripper state must name {list(FINGER_LABELS)}, got {list(m.name)}")
     return data.GripperState(stamp_ns(m.header.stamp), _finite(np.array(m.position, dtype=float), "fingers"))
+
+
+# -- joint space (the kitchen): named joints and a free body ---------------------------
+def joints_to_msg(j: data.Joints) -> JointState:
+    return JointState(
+        header=header(j.stamp_ns, ""),
+        name=list(j.names),
+        position=[float(v) for v in j.position],
+        velocity=[float(v) for v in j.velocity],
+    )
+
+
+def joints_from_msg(m: JointState, expected: tuple[str, ...], check: bool = True) -> data.Joints:
+    """The ``expected`` joints, in that order, from a JointState naming them in any order (a driver
+    may publish more joints); every one needs a position and a velocity. ``check=False`` passes
+    NaN on (the receiver's guard decides), as ``pose_from_msg`` does."""
+    got = list(m.name)
+    if len(m.position) != len(got) or len(m.velocity) != len(got):
+        raise ValueError(
+            f"joint state must give a position and a velocity per name: {len(got)} names, "
+            f"{len(m.position)} positions, {len(m.velocity)} velocities"
+        )
+    missing = [n for n in expected if n not in got]
+    if missing:
+        raise ValueError(f"joint state lacks {missing} (it names {got})")
+    idx = [got.index(n) for n in expected]
+    pos, vel = np.array(m.position, dtype=float)[idx], np.array(m.velocity, dtype=float)[idx]
+    if check:
+        _finite(pos, "joint positions")
+        _finite(vel, "joint velocities")
+    return data.Joints(stamp_ns(m.header.stamp), tuple(expected), pos, vel)
+
+
+def body_to_msg(b: data.BodyState) -> Odometry:
+    m = Odometry(header=header(b.stamp_ns, b.frame_id), child_frame_id=b.child_frame_id)
+    p, o = m.pose.pose.position, m.pose.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in b.position)
+    o.x, o.y, o.z, o.w = (float(v) for v in b.orientation)
+    lin, ang = m.twist.twist.linear, m.twist.twist.angular
+    lin.x, lin.y, lin.z = (float(v) for v in b.linear)
+    ang.x, ang.y, ang.z = (float(v) for v in b.angular)
+    return m
+
+
+def body_from_msg(m: Odometry, check: bool = True) -> data.BodyState:
+    p, o = m.pose.pose.position, m.pose.pose.orientation
+    lin, ang = m.twist.twist.linear, m.twist.twist.angular
+    values = [
+        np.array([p.x, p.y, p.z]),
+        np.array([o.x, o.y, o.z, o.w]),
+        np.array([lin.x, lin.y, lin.z]),
+        np.array([ang.x, ang.y, ang.z]),
+    ]
+    if check:
+        kinds = ("position", "orientation", "linear velocity", "angular velocity")
+        for v, what in zip(values, kinds, strict=True):
+            _finite(v, f"body {what}")
+    return data.BodyState(stamp_ns(m.header.stamp), *values, m.header.frame_id, m.child_frame_id)
+
+
+# -- the standard arm command: MoveIt Servo's twist, a forward command controller's gripper ---
+def twist_to_msg(t: data.Twist) -> TwistStamped:
+    m = TwistStamped(header=header(t.stamp_ns, t.frame_id))
+    m.twist.linear.x, m.twist.linear.y, m.twist.linear.z = (float(v) for v in t.linear)
+    m.twist.angular.x, m.twist.angular.y, m.twist.angular.z = (float(v) for v in t.angular)
+    return m
+
+
+def twist_from_msg(m: TwistStamped) -> data.Twist:
+    lin, ang = m.twist.linear, m.twist.angular
+    return data.Twist(
+        stamp_ns(m.header.stamp),
+        _finite(np.array([lin.x, lin.y, lin.z]), "twist linear velocity"),
+        m.header.frame_id,
+        _finite(np.array([ang.x, ang.y, ang.z]), "twist angular velocity"),
+    )
+
+
+def gripper_command_to_msg(grip: float) -> Float64MultiArray:
+    """The gripper's one command value (-1 closed .. +1 open), as forward_command_controller takes it."""
+    return Float64MultiArray(data=[float(grip)])
+
+
+def gripper_command_from_msg(m: Float64MultiArray) -> float:
+    values = list(m.data)
+    if len(values) != 1:
+        raise ValueError(f"gripper command must hold one value (-1 closed .. +1 open), got {values}")
+    return float(_finite(np.array(values, dtype=float), "gripper command")[0])
 
 
 # -- status ------------------------------------------------------------------------------
@@ -290,6 +387,45 @@ def markers_to_msg(markers) -> MarkerArray:
 
 def markers_from_msg(msg: MarkerArray) -> list[dict]:
     return [marker_fields(m) for m in msg.markers]
+
+
+# -- transforms (/tf, /tf_static) ------------------------------------------------------
+# ``lgr2_ros.graph.tf_tree.Transform`` values (read by attribute, as the markers): parent and
+# child frame, translation (3,), rotation xyzw (4,), stamp. Transform(**fields) checks them.
+def transform_to_msg(t) -> TransformStamped:
+    m = TransformStamped(header=header(t.stamp_ns, t.parent), child_frame_id=t.child)
+    tr, r = m.transform.translation, m.transform.rotation
+    tr.x, tr.y, tr.z = (float(v) for v in t.translation)
+    r.x, r.y, r.z, r.w = (float(v) for v in t.rotation)
+    return m
+
+
+def move_transform(m: TransformStamped, stamp_ns: int, translation: np.ndarray) -> None:
+    """A new stamp and translation in place: a per-tick TFMessage built once and moved like this
+    costs a fifth of a new one (17 against 85 us of CPU to build and publish, AMD EPYC, load ~16)."""
+    m.header.stamp = stamp(stamp_ns)
+    t = m.transform.translation
+    t.x, t.y, t.z = np.asarray(translation, dtype=float).tolist()
+
+
+def transform_fields(m: TransformStamped) -> dict:
+    """The fields of ``graph.tf_tree.Transform`` from a message (``Transform(**transform_fields(m))``)."""
+    tr, r = m.transform.translation, m.transform.rotation
+    return {
+        "parent": m.header.frame_id,
+        "child": m.child_frame_id,
+        "translation": np.array([tr.x, tr.y, tr.z]),
+        "rotation": np.array([r.x, r.y, r.z, r.w]),
+        "stamp_ns": stamp_ns(m.header.stamp),
+    }
+
+
+def tf_to_msg(transforms) -> TFMessage:
+    return TFMessage(transforms=[transform_to_msg(t) for t in transforms])
+
+
+def tf_from_msg(m: TFMessage) -> list[dict]:
+    return [transform_fields(t) for t in m.transforms]
 
 
 def message_class(type_name: str) -> type:

@@ -42,9 +42,43 @@ class Command:
 
 
 @dataclass(frozen=True)
+class Twist:
+    """A Cartesian velocity command (MoveIt Servo's ``speed_units``) in ``frame_id``'s axes."""
+
+    stamp_ns: int
+    linear: np.ndarray  # (3,) m/s
+    frame_id: str
+    angular: np.ndarray = field(default_factory=lambda: np.zeros(3))  # (3,) rad/s
+
+
+@dataclass(frozen=True)
 class GripperState:
     stamp_ns: int
     fingers: np.ndarray  # (2,) finger openings in metres
+
+
+@dataclass(frozen=True)
+class Joints:
+    """Named joint positions and velocities of one tick (sensor_msgs/JointState)."""
+
+    stamp_ns: int
+    names: tuple[str, ...]
+    position: np.ndarray  # (n,) rad for hinges, m for slides
+    velocity: np.ndarray  # (n,) rad/s, m/s
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """A free body's pose and velocity of one tick (nav_msgs/Odometry): ``linear`` in ``frame_id``'s
+    axes and ``angular`` in the body's own (``child_frame_id``), as MuJoCo's free joints give them."""
+
+    stamp_ns: int
+    position: np.ndarray  # (3,) m
+    orientation: np.ndarray  # (4,) xyzw
+    linear: np.ndarray  # (3,) m/s
+    angular: np.ndarray  # (3,) rad/s
+    frame_id: str = WORLD_FRAME
+    child_frame_id: str = ""
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,10 @@ from lgr2_msgs_py.names import TOPIC_BY_NAME, QosSpec
 # writer replays its whole history to late joiners; a best-effort one never resends).
 WRITER_DEPTH = 200
 RECORDER_DEPTH = 1000
+# tf2_ros' listeners read both TF topics 100 deep: several static broadcasters (arm, camera,
+# calibration) each latch one message, and a depth-1 reader keeps only the last of those it is
+# handed at once. Our nodes' TF readers do the same.
+TF_LISTENER_DEPTH = 100
 
 
 def profile(spec: QosSpec, depth: int | None = None) -> QoSProfile:
@@ -49,3 +53,9 @@ def for_publisher(name: str) -> QoSProfile:
 def for_recorder(spec: QosSpec) -> QoSProfile:
     """The contract's QoS with a reader history of at least RECORDER_DEPTH (see above)."""
     return profile(spec, max(spec.depth, RECORDER_DEPTH) if _buffered(spec) else None)
+
+
+def for_tf_listener(name: str) -> QoSProfile:
+    """/tf or /tf_static as tf2_ros' listeners read them (the contract's QoS, TF_LISTENER_DEPTH deep)."""
+    spec = TOPIC_BY_NAME[name].qos
+    return profile(spec, max(spec.depth, TF_LISTENER_DEPTH))

@@ -21,6 +21,7 @@ class Bag:
         self.rec = BagRecorder(path)
         self.clock = 0
         topics = {names.STATUS, names.EE_POSE, names.OBJECT_POSE, names.GRIPPER_CMD, names.REWARD_PARAMS}
+        topics.add(names.KITCHEN_DEVICES)
         if images:
             topics |= {names.COLOR_IMAGE, names.DEPTH_IMAGE}
         for spec in names.TOPICS:
@@ -56,6 +57,18 @@ class Bag:
         )
         msg = ty["geometry_msgs/msg/PoseStamped"](header=self._header(stamp_ns), pose=pose)
         self._write(topic, msg, "geometry_msgs/msg/PoseStamped")
+
+    def devices(self, stamp_ns: int, angles: dict[str, float]) -> None:
+        """The kitchen's device joints: ``angles`` by name, every other device at 0."""
+        q = np.array([angles.get(n, 0.0) for n in names.KITCHEN_DEVICE_JOINTS], dtype=np.float64)
+        msg = self.store.types["sensor_msgs/msg/JointState"](
+            header=self._header(stamp_ns, ""),
+            name=list(names.KITCHEN_DEVICE_JOINTS),
+            position=q,
+            velocity=np.zeros_like(q),
+            effort=np.zeros(0),
+        )
+        self._write(names.KITCHEN_DEVICES, msg, "sensor_msgs/msg/JointState")
 
     def command(self, stamp_ns: int, action) -> None:
         msg = self.store.types["sensor_msgs/msg/JointState"](

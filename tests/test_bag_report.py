@@ -199,3 +199,40 @@ def test_summaries_round_means_of_unrounded_episodes_and_read_older_episode_keys
         "path_length_m": 0.1234,
         "command_jerk_rms_m_s3": 12.35,
     }
+
+
+def test_a_kitchen_report_draws_the_device_angles_against_their_goal_bands(tmp_path) -> None:
+    """Success is each sub-task within the tolerance (microwave; knob with slide), not the 3-d
+    distance: here both errors are 0.25, so the distance (0.35) would miss the 0.3 tolerance."""
+    from lgr2_ros.bagio.report import KNOB, MICROWAVE, figure
+
+    goal, dt = (-0.75, -0.88, -0.01), 80_000_000
+    bag = Bag(tmp_path / "bag")
+    bag.status(
+        "episode_start", episode=0, start_ns=T0, task="kitchen", goal="-0.75,-0.88,-0.01", tolerance=0.3
+    )
+    for i in range(10):
+        micro = max(-0.5, -0.1 * i)
+        knob, slide = (-0.63, -0.01) if i >= 8 else (0.0, 0.0)
+        bag.devices(T0 + i * dt, {"microwave": micro, "knob_Joint_2": knob, "bottom_left_burner": slide})
+        bag.ee(T0 + i * dt, (-0.3 - 0.01 * i, 0.4, 2.0))
+    bag.status("episode_end", episode=0, start_ns=T0, end_ns=T0 + 9 * dt, success=True)
+    bag.rec.close()
+
+    (ep,) = read_bag(tmp_path / "bag").episodes
+    assert ep.metrics["success"] and ep.metrics["time_to_success_s"] == pytest.approx(8 * 0.08)
+    assert ep.metrics["final_distance_m"] == pytest.approx(0.25)
+    np.testing.assert_allclose(ep.data.achieved[-1], (-0.5, -0.63, -0.01))
+    np.testing.assert_allclose(ep.data.goal, goal)
+    fig = figure(read_bag(tmp_path / "bag"))
+    angles, slide = fig.axes[:2]
+    assert (angles.get_ylabel(), slide.get_ylabel()) == ("angle [rad]", "slide [mm]")
+    bands = sorted((round(b.get_bbox().y0, 3), round(b.get_bbox().y1, 3)) for b in angles.patches)
+    assert bands == [(-1.18, -0.58), (-1.05, -0.45)]  # knob and microwave: goal ± tolerance
+    lines = {ln.get_color(): ln.get_ydata() for ln in angles.lines if len(ln.get_xdata()) == 10}
+    assert (lines[MICROWAVE][-1], lines[KNOB][-1]) == pytest.approx((-0.5, -0.63))
+    (slide_mm,) = [ln.get_ydata() for ln in slide.lines if len(ln.get_xdata()) == 10]
+    assert slide_mm[-1] == pytest.approx(-10.0)
+    texts = _legend_texts(fig)
+    assert "microwave hinge [rad]" in texts and "gripper path" not in texts
+    assert "device angles over time" in fig._suptitle.get_text()

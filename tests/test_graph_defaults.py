@@ -115,6 +115,10 @@ def test_every_node_has_a_row_and_the_graph_choices_default_to_it() -> None:
     assert NODE_DEFAULTS["language"]["backend"] == d.backend
     assert NODE_DEFAULTS["evaluate"]["bag"] == d.bag
     assert NODE_DEFAULTS["evaluate"]["seed"] == d.seed
+    for node in ("sim_bridge", "controller"):  # the two ends of the arm command agree
+        assert NODE_DEFAULTS[node]["command_interface"] == d.command_interface
+        for key in ("servo_twist_topic", "gripper_command_topic", "servo_frame"):
+            assert NODE_DEFAULTS[node][key] == NODE_DEFAULTS["controller"][key], (node, key)
 
 
 def test_every_node_declares_its_row_of_the_table() -> None:
@@ -192,6 +196,42 @@ def test_the_lockstep_rule_in_bringup(mode: str, watchdog: float, subgoal_sync: 
     assert isinstance(ctl["watchdog_timeout"], float)
     realtime_default = _bringup_params()["controller"]
     assert (realtime_default["watchdog_timeout"], realtime_default["subgoal_sync"]) == (0.1, "latest")
+
+
+def test_the_kitchens_graph_ticks_at_its_own_period() -> None:
+    """12.5 Hz (the file), a command outlives one tick, a realtime watchdog at least two ticks."""
+    kitchen = params_files.load(params_files.shipped_files("kitchen"))
+    assert (kitchen["sim_bridge"]["rate_hz"], kitchen["sim_bridge"]["cmd_timeout"]) == (12.5, 0.2)
+    args = _parser().parse_args(["--task", "kitchen"])
+    assert graph_params(bringup.choices(args))["controller"]["watchdog_timeout"] == pytest.approx(0.16)
+    args = _parser().parse_args(["--task", "kitchen", "--watchdog-timeout", "0.5"])
+    assert graph_params(bringup.choices(args))["controller"]["watchdog_timeout"] == 0.5
+    args = _parser().parse_args(["--task", "kitchen", "--watchdog-timeout", "0"])
+    assert graph_params(bringup.choices(args))["controller"]["watchdog_timeout"] == 0.0
+
+
+def test_the_command_interface_goes_to_controller_and_bridge_alike(tmp_path, monkeypatch) -> None:
+    servo = _bringup_params("--command-interface", "servo", "--mode", "lockstep")
+    assert servo["controller"]["command_interface"] == servo["sim_bridge"]["command_interface"] == "servo"
+    assert {n for n, p in servo.items() if "command_interface" in p} == {"controller", "sim_bridge"}
+    default = _bringup_params()
+    assert not any("command_interface" in p for p in default.values())  # a file may choose it
+    mine = tmp_path / "servo.yaml"
+    mine.write_text(
+        "".join(
+            f"{n}:\n  ros__parameters:\n    command_interface: servo\n" for n in ("controller", "sim_bridge")
+        )
+    )
+    nodes = bringup.node_params(_parser().parse_args(["--task", "maze", "--params-file", str(mine)]))
+    assert nodes["controller"]["command_interface"] == nodes["sim_bridge"]["command_interface"] == "servo"
+    _, launched = _launch(monkeypatch, command_interface="servo")
+    realtime = _bringup_params("--command-interface", "servo")
+    for node in ("controller", "sim_bridge"):
+        assert launched[node].kw["parameters"][-1] == realtime[node], node
+    with pytest.raises(ValueError, match="command_interface:='twist': one of lgr2, servo"):
+        choices_from_strings({"command_interface": "twist"})
+    with pytest.raises(SystemExit):
+        _parser().parse_args(["--task", "maze", "--command-interface", "twist"])
 
 
 # -- the launch file --------------------------------------------------------------------------------

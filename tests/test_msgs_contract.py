@@ -37,6 +37,83 @@ def test_command_is_a_labelled_jointstate() -> None:
         convert.command_from_msg(m)
 
 
+def test_servo_twist_and_gripper_command_round_trip_exactly() -> None:
+    t = data.Twist(1_000_040_000_000, np.array([1.25, -0.1 / 3, 0.7]), names.BASE_FRAME)
+    m = convert.twist_to_msg(t)
+    assert m.header.frame_id == "base_link"
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (1000, 40_000_000)
+    back = convert.twist_from_msg(m)
+    assert back.stamp_ns == t.stamp_ns and back.frame_id == t.frame_id
+    np.testing.assert_array_equal(back.linear, t.linear)
+    np.testing.assert_array_equal(back.angular, np.zeros(3))
+    m.twist.angular.z = float("nan")
+    with pytest.raises(ValueError, match="twist angular velocity contains NaN"):
+        convert.twist_from_msg(m)
+    stop = convert.twist_to_msg(data.Twist(names.WATCHDOG_STAMP_NS, np.zeros(3), names.BASE_FRAME))
+    assert (stop.header.stamp.sec, stop.header.stamp.nanosec) == (0, 0)
+    g = convert.gripper_command_to_msg(-0.1 / 3)
+    assert list(g.data) == [-0.1 / 3] and convert.gripper_command_from_msg(g) == -0.1 / 3
+    for bad in ([], [1.0, 1.0]):
+        with pytest.raises(ValueError, match="must hold one value"):
+            convert.gripper_command_from_msg(convert.Float64MultiArray(data=bad))
+    with pytest.raises(ValueError, match="gripper command contains NaN"):
+        convert.gripper_command_from_msg(convert.Float64MultiArray(data=[float("inf")]))
+    assert names.TOPIC_BY_NAME[names.SERVO_TWIST].type == "geometry_msgs/msg/TwistStamped"
+    assert names.TOPIC_BY_NAME[names.GRIPPER_COMMANDS].type == "std_msgs/msg/Float64MultiArray"
+
+
+def test_kitchen_joint_states_round_trip_in_any_joint_order_and_name_what_is_wrong() -> None:
+    q, v = np.linspace(-1.0, 1.0, 9) / 3, np.linspace(0.5, -0.5, 9) / 7
+    m = convert.joints_to_msg(data.Joints(80_000_000, names.KITCHEN_ARM_JOINTS, q, v))
+    assert list(m.name) == list(names.KITCHEN_ARM_JOINTS) and m.header.stamp.nanosec == 80_000_000
+    back = convert.joints_from_msg(m, names.KITCHEN_ARM_JOINTS)
+    np.testing.assert_array_equal(back.position, q)
+    np.testing.assert_array_equal(back.velocity, v)
+    # a driver's own order, with joints the contract does not name: picked by name
+    m.name, m.position, m.velocity = ["base_yaw", *m.name[::-1]], [9.0, *q[::-1]], [9.0, *v[::-1]]
+    back = convert.joints_from_msg(m, names.KITCHEN_ARM_JOINTS)
+    assert back.names == names.KITCHEN_ARM_JOINTS and back.stamp_ns == 80_000_000
+    np.testing.assert_array_equal(back.position, q)
+    np.testing.assert_array_equal(back.velocity, v)
+    with pytest.raises(ValueError, match=r"lacks \['microwave'\]"):
+        convert.joints_from_msg(
+            convert.joints_to_msg(
+                data.Joints(0, names.KITCHEN_DEVICE_JOINTS[:-1], np.zeros(13), np.zeros(13))
+            ),
+            names.KITCHEN_DEVICE_JOINTS,
+        )
+    m.velocity = []
+    with pytest.raises(ValueError, match="a position and a velocity per name: 10 names, 10 positions, 0"):
+        convert.joints_from_msg(m, names.KITCHEN_ARM_JOINTS)
+    m.velocity = [float("nan")] * 10
+    with pytest.raises(ValueError, match="joint velocities contains NaN"):
+        convert.joints_from_msg(m, names.KITCHEN_ARM_JOINTS)
+    assert np.isnan(convert.joints_from_msg(m, names.KITCHEN_ARM_JOINTS, check=False).velocity).all()
+    for topic in (names.JOINT_STATES, names.KITCHEN_DEVICES):
+        assert names.TOPIC_BY_NAME[topic].type == "sensor_msgs/msg/JointState"
+
+
+def test_the_kettle_round_trips_as_an_odometry() -> None:
+    b = data.BodyState(
+        5,
+        np.array([-0.27, 0.35, 1.62]),
+        np.array([0.1, -0.2, 0.3, 0.9]) / 3,
+        np.array([0.01, 0.0, -0.02]),
+        np.array([0.3, -0.1, 0.0]),
+        child_frame_id=names.KETTLE_FRAME,
+    )
+    m = convert.body_to_msg(b)
+    assert (m.header.frame_id, m.child_frame_id) == (names.WORLD_FRAME, names.KETTLE_FRAME)
+    back = convert.body_from_msg(m)
+    for name in ("position", "orientation", "linear", "angular"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(b, name))
+    assert (back.stamp_ns, back.frame_id, back.child_frame_id) == (5, b.frame_id, b.child_frame_id)
+    m.twist.twist.angular.y = float("inf")
+    with pytest.raises(ValueError, match="body angular velocity contains NaN or inf"):
+        convert.body_from_msg(m)
+    assert names.TOPIC_BY_NAME[names.KITCHEN_KETTLE].type == "nav_msgs/msg/Odometry"
+
+
 def test_gripper_state_and_status_round_trip() -> None:
     g = convert.gripper_state_from_msg(
         convert.gripper_state_to_msg(data.GripperState(7, np.array([0.01, 0.02])))
@@ -98,6 +175,8 @@ def test_every_topic_has_a_standard_type_and_latched_topics_are_transient_local(
             "diagnostic_msgs",
             "rosgraph_msgs",
             "visualization_msgs",  # /lgr2/markers
+            "nav_msgs",  # /lgr2/kitchen/kettle (Odometry)
+            "tf2_msgs",  # /tf, /tf_static (built from msgs/tf2_msgs where no ROS install has it)
         }
     assert for_topic(names.REWARD_PARAMS).durability.name == "TRANSIENT_LOCAL"
     assert for_topic(names.GOAL).depth == 1
@@ -116,3 +195,63 @@ def test_writers_and_the_recorder_buffer_the_per_tick_streams_only() -> None:
     for name in (names.REWARD_PARAMS, names.GOAL, names.COLOR_IMAGE):
         assert for_publisher(name).depth == for_topic(name).depth
         assert for_recorder(names.TOPIC_BY_NAME[name].qos).depth == for_topic(name).depth
+
+
+def test_transforms_round_trip_through_a_tfmessage() -> None:
+    from lgr2_ros.graph.tf_tree import Transform
+
+    sent = [
+        Transform(names.WORLD_FRAME, names.BASE_FRAME, np.array([0.6919, 0.7441, 0.0]), stamp_ns=40_000_001),
+        Transform(
+            names.BASE_FRAME, names.TOOL_FRAME, np.array([0.6, 0.05, 0.42]), np.array([0.0, 0.0, 0.6, 0.8]), 7
+        ),
+    ]
+    m = convert.tf_to_msg(sent)
+    assert [(t.header.frame_id, t.child_frame_id) for t in m.transforms] == [
+        ("world", "base_link"),
+        ("base_link", "tool0"),
+    ]
+    back = [Transform(**f) for f in convert.tf_from_msg(m)]
+    for a, b in zip(sent, back, strict=True):
+        assert (a.parent, a.child, a.stamp_ns) == (b.parent, b.child, b.stamp_ns)
+        np.testing.assert_array_equal(a.translation, b.translation)
+        np.testing.assert_array_equal(a.rotation, b.rotation)
+    # the bridge's per-tick message: built once, moved to each tick in place
+    convert.move_transform(m.transforms[1], 80_000_000, np.array([0.1, -0.2, 0.3]))
+    moved = Transform(**convert.tf_from_msg(m)[1])
+    assert moved.stamp_ns == 80_000_000 and moved.translation.tolist() == [0.1, -0.2, 0.3]
+    assert moved.child == names.TOOL_FRAME
+    m.transforms[1].transform.rotation.w = float("nan")
+    with pytest.raises(ValueError, match="NaN"):
+        [Transform(**f) for f in convert.tf_from_msg(m)]
+
+
+def test_tf_topics_have_tf2_ros_qos_and_the_type_hash_of_tf2_msgs() -> None:
+    """The QoS of tf2_ros' broadcasters and listeners, and upstream's TFMessage (rviz2, tf2_echo read it)."""
+    import rclpy
+
+    from lgr2_msgs_py.qos import for_publisher, for_tf_listener, for_topic
+
+    assert (
+        for_topic(names.TF_STATIC).durability.name == "TRANSIENT_LOCAL"
+        and for_topic(names.TF_STATIC).depth == 1
+    )
+    assert for_publisher(names.TF_STATIC).depth == 1  # latched: the current transforms only
+    assert (
+        for_topic(names.TF).durability.name == "VOLATILE"
+        and for_topic(names.TF).reliability.name == "RELIABLE"
+    )
+    assert for_tf_listener(names.TF_STATIC).depth == for_tf_listener(names.TF).depth == 100
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node("tf_type_hash_probe", context=ctx, start_parameter_services=False)
+        node.create_publisher(convert.TFMessage, "/tf_type_hash_probe", 1)
+        (info,) = node.get_publishers_info_by_topic("/tf_type_hash_probe")
+        assert info.topic_type == "tf2_msgs/msg/TFMessage"
+        assert str(info.topic_type_hash) == (
+            "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087"
+        )
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

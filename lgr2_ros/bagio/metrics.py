@@ -1,6 +1,7 @@
 """Evaluation metrics of episodes, computed the same way live (evaluate node) and from a bag.
 
-Per episode: success (the achieved goal came within the tolerance of g*), time to success
+Per episode: success (the achieved goal came within the tolerance of g*: for the kitchen
+every sub-task, microwave and knob, each within it, the task's ``groups``), time to success
 (simulated seconds from the episode's first tick), gripper path length, and the RMS jerk
 of the commanded Cartesian velocity (second difference of velocity over dt^2): smooth
 commands matter on a real arm, and clamps or a chattering policy show up here.
@@ -14,11 +15,13 @@ readers of earlier summaries.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.tasks import goal_error
 
 JERK_KEY = "command_jerk_rms_m_s3"
 JERK_KEY_OLD = "command_jerk_rms"
@@ -31,10 +34,15 @@ UNITS: dict[str, str] = {
     "success": "bool",
     "ticks": "count of control ticks",
     "time_to_success_s": "s (simulated, from the episode's first tick)",
-    "final_distance_m": "m (achieved goal to g* at the last tick)",
+    "final_distance_m": "m (achieved goal to g* at the last tick; the kitchen: its largest sub-task "
+    "error, joint units)",
     "path_length_m": "m (gripper)",
     JERK_KEY: "m/s^3 (RMS over the episode's commands)",
     JERK_KEY_OLD: f"m/s^3 (the same value as {JERK_KEY})",
+    "faulted": "count of episodes a node's death ended (left out of every other count and mean)",
+    "fault": "the node(s) whose death ended the episode",
+    "faults": "list of node deaths: node, reason, returncode, episode (null: between episodes), "
+    "stamp_ns (the episode's last tick then), time_ns (wall clock)",
 }
 
 # decimals each float is rounded to on output: 0.1 mm, 1 ms, 0.01 m/s^3
@@ -71,13 +79,18 @@ class EpisodeData:
     achieved: list[np.ndarray] = field(default_factory=list)
     command_stamps_ns: list[int] = field(default_factory=list)
     commands: list[np.ndarray] = field(default_factory=list)
+    groups: tuple[tuple[int, ...], ...] = ((0, 1, 2),)  # the task's (TaskSpec.groups)
+
+    def error(self, achieved: np.ndarray) -> np.ndarray:
+        """The goal error of achieved goals (..., 3): the largest group's distance."""
+        return goal_error(achieved, self.goal, self.groups)
 
     def add_tick(self, stamp_ns: int, ee: np.ndarray, achieved: np.ndarray) -> bool:
         """Record a tick; True when it reaches the goal."""
         self.stamps_ns.append(int(stamp_ns))
         self.ee.append(np.asarray(ee, dtype=float))
         self.achieved.append(np.asarray(achieved, dtype=float))
-        return float(np.linalg.norm(self.achieved[-1] - self.goal)) <= self.tolerance
+        return float(self.error(self.achieved[-1])) <= self.tolerance
 
     def keep_commands_before(self, end_ns: int) -> None:
         kept = [(s, a) for s, a in zip(self.command_stamps_ns, self.commands, strict=True) if s < end_ns]
@@ -97,7 +110,7 @@ def episode_metrics(
     stamps = np.asarray(ep.stamps_ns, dtype=np.int64)[order]
     ach = np.asarray(ep.achieved, dtype=float).reshape(-1, 3)[order]
     ee = np.asarray(ep.ee, dtype=float).reshape(-1, 3)[order]
-    dist = np.linalg.norm(ach - ep.goal, axis=1) if len(ach) else np.zeros(0)
+    dist = ep.error(ach) if len(ach) else np.zeros(0)
     hit = np.flatnonzero(dist <= ep.tolerance)
     success = bool(hit.size)
     out = {
@@ -119,7 +132,13 @@ def episode_metrics(
 
 def summarize(episodes: list[dict]) -> dict:
     """Success rate and means over episodes (time to success over successful ones), each
-    computed from the episodes' unrounded values and rounded once to ``DECIMALS``."""
+    computed from the episodes' unrounded values and rounded once to ``DECIMALS``.
+
+    An episode with a ``fault`` (a node died during it) is counted in ``faulted`` only: the
+    graph failed there, not the policy.
+    """
+    faulted = sum(bool(e.get("fault")) for e in episodes)
+    episodes = [e for e in episodes if not e.get("fault")]
     n = len(episodes)
 
     def value(e: dict, key: str):
@@ -142,4 +161,23 @@ def summarize(episodes: list[dict]) -> dict:
         "path_length_m": mean("path_length_m"),
         JERK_KEY: jerk,
         JERK_KEY_OLD: jerk,
+        "faulted": faulted,
+    }
+
+
+def fault_from_values(values: Mapping[str, str]) -> dict:
+    """A node death as the summary lists it, from the values of the evaluator's ``fault``
+    status event (live and from a bag alike; an empty ``episode`` or ``stamp_ns``: none)."""
+
+    def number(key: str) -> int | None:
+        text = values.get(key, "")
+        return int(text) if text not in ("", "None") else None
+
+    return {
+        "node": values.get("node", ""),
+        "reason": values.get("reason", ""),
+        "returncode": number("returncode"),
+        "episode": number("episode"),
+        "stamp_ns": number("stamp_ns"),
+        "time_ns": number("time_ns"),
     }

@@ -301,7 +301,7 @@ def _episode_section(contents: Any, camera: Camera) -> list:
             e.task,
             ", ".join(f"{v:.3f}" for v in e.data.goal),
             _cell(e.data.tolerance),
-            "success" if m["success"] else "failure",
+            f"faulted: {e.fault} died" if e.fault else "success" if m["success"] else "failure",
             _cell(m["time_to_success_s"]),
             m["ticks"],
             _cell(m.get("final_distance_m")),
@@ -330,9 +330,17 @@ def _figure_section(png: bytes, contents: Any) -> list:
         "heights over time (z against t) with the goal's z and its band; a star marks the first "
         "tick at the goal."
     )
+    title = "Top and side views"
+    if contents.episodes and all(e.task == "kitchen" for e in contents.episodes):
+        title = "Device angles"
+        caption = (
+            f"Per episode ({shown} shown): the microwave hinge and the bottom knob [rad] over time, "
+            "each with its goal and the band goal ± tolerance, and below them the burner slide [mm] "
+            "with its goal; a star marks the first tick at the goal."
+        )
     return [
-        html.tag("h2", "Top and side views", id="views"),
-        html.image(png, "top and side views of the episodes", caption),
+        html.tag("h2", title, id="views"),
+        html.image(png, title.lower() + " of the episodes", caption),
     ]
 
 

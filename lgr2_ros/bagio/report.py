@@ -6,11 +6,17 @@ carries (the planner's acknowledged goal the live metrics used: taking /lgr2/rew
 instead lost the first episode whenever that topic's first message was recorded after the
 episode had started, as happens under load); success, time to success, path length and
 jerk are recomputed from the recorded poses and commands with the same code the evaluator
-ran live.
+ran live. An episode that a node's death ended (its ``episode_end`` names the ``fault``) is
+drawn and listed but left out of the summary's counts and means (``faulted`` counts it); the
+evaluator's ``fault`` events are the printed line's ``faults``. A respawned sim_bridge counts
+its stamps from zero again, so an episode takes only the ticks of the bridge it started on.
 
 The plot has, per episode, a top view (x [m], y [m]) and, where the goal's height matters
 (every task but the maze: pick_place, bin, reach), a side view of the heights over time
 (z [m] against t [s]) with the goal's z and its tolerance band; one legend names every mark.
+A kitchen episode's goal is joint values, so its panels are the device angles over time instead:
+the microwave hinge and the bottom knob [rad] with each goal's band (goal ± tolerance), and
+below them the burner slide [mm] with its goal.
 The summary's keys carry their units (``metrics.UNITS``, also in ``--help``).
 
 With ``--html [OUT.html]`` it also writes one self-contained page of the bag (``page``): the
@@ -32,11 +38,20 @@ import numpy as np
 from rosbags.rosbag2 import Reader
 
 from lgr2_msgs_py import names
-from lgr2_ros.bagio.metrics import UNITS, EpisodeData, episode_metrics, round_episode, summarize
+from lgr2_ros.bagio.metrics import (
+    UNITS,
+    EpisodeData,
+    episode_metrics,
+    fault_from_values,
+    round_episode,
+    summarize,
+)
 from lgr2_ros.bagio.page import MAX_FPS, MIN_FPS, VIDEO_WIDTH, build_page, episode_videos
 from lgr2_ros.bagio.recorder import typestore
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.maze_layout import MazeLayout
+from lgr2_ros.world.tasks import BURNER_SLIDE_RANGE, KITCHEN_GOAL_JOINTS, MICROWAVE_RANGE
+from lgr2_ros.world.tasks import spec as task_spec
 
 
 def _ns(t) -> int:
@@ -54,6 +69,7 @@ class BagEpisode:
     metrics: dict = field(default_factory=dict)
     start_ns: int = 0  # the episode's window on the ticks' stamps, first and last tick
     end_ns: int = 0
+    fault: str = ""  # the node(s) whose death ended it ("": none)
 
 
 @dataclass
@@ -65,6 +81,7 @@ class BagContents:
     types: dict[str, str] = field(default_factory=dict)  # topic -> message type
     custom: dict[str, str] = field(default_factory=dict)  # the metadata's custom data
     duration_ns: int = 0
+    faults: list[dict] = field(default_factory=list)  # node deaths (metrics.fault_from_values)
 
 
 # camera streams: no episode is computed from them, so read_bag leaves them serialized
@@ -89,8 +106,11 @@ def read_bag(path: str | Path) -> BagContents:
             msgs.setdefault(conn.topic, []).append((t, store.deserialize_cdr(raw, conn.msgtype)))
     episodes = _episodes(msgs)
     summary = summarize([e.metrics for e in episodes])
+    faults = [fault_from_values(kv) for _, kv in _events(msgs, "evaluate", "fault")]
+    # as live: every episode a death was charged to, one that died before its start included
+    summary["faulted"] = len({f["episode"] for f in faults if f["episode"] is not None})
     return BagContents(
-        qos, counts, episodes, summary, types, {str(k): str(v) for k, v in custom.items()}, duration
+        qos, counts, episodes, summary, types, {str(k): str(v) for k, v in custom.items()}, duration, faults
     )
 
 
@@ -112,24 +132,44 @@ def _latest_before(items: list[tuple[int, object]], t: int):
     return best
 
 
+def _bridge_lives(msgs: dict) -> list[int]:
+    """Bag times where a sim_bridge died (its ``fault`` events): a respawned bridge counts its
+    stamps from the start again, so an episode's ticks are those of the bridge it started on."""
+    return sorted(t for t, kv in _events(msgs, "evaluate", "fault") if kv.get("node") == "sim_bridge")
+
+
+def _life(msgs: dict, topic: str, t_start: int, deaths: list[int]) -> list[tuple[int, object]]:
+    """The messages of ``topic`` recorded during the bridge life the bag time ``t_start`` is in."""
+    items = msgs.get(topic, [])
+    if not deaths:
+        return items
+    lo = max((d for d in deaths if d <= t_start), default=None)
+    hi = min((d for d in deaths if d > t_start), default=None)
+    return [(t, m) for t, m in items if (lo is None or t > lo) and (hi is None or t <= hi)]
+
+
 def _episodes(msgs: dict) -> list[BagEpisode]:
-    starts = {kv["episode"]: kv for _, kv in _events(msgs, "evaluate", "episode_start")}
+    starts = {kv["episode"]: (t, kv) for t, kv in _events(msgs, "evaluate", "episode_start")}
+    deaths = _bridge_lives(msgs)
     out = []
     for t_end, kv in _events(msgs, "evaluate", "episode_end"):
         if kv["episode"] not in starts:
             continue
-        start = starts[kv["episode"]]
+        t_start, start = starts[kv["episode"]]
         task = start["task"]
         goal = np.array([float(v) for v in start["goal"].split(",")])
         lo, hi = int(kv["start_ns"]), int(kv["end_ns"])
-        data = EpisodeData(goal=goal, tolerance=float(start["tolerance"]))
+        spec = task_spec(task)
+        data = EpisodeData(goal=goal, tolerance=float(start["tolerance"]), groups=spec.groups)
         objects = {
             _ns(m.header.stamp): np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
-            for _, m in msgs.get(names.OBJECT_POSE, [])
+            for _, m in _life(msgs, names.OBJECT_POSE, t_start, deaths)
         }
-        ep = BagEpisode(int(kv["episode"]), task, data, start_ns=lo, end_ns=hi)
+        if task == "kitchen":  # the achieved goal: the goal joints' readings
+            objects = _kitchen_goal_joints(_life(msgs, names.KITCHEN_DEVICES, t_start, deaths))
+        ep = BagEpisode(int(kv["episode"]), task, data, start_ns=lo, end_ns=hi, fault=kv.get("fault", ""))
         seen: set[int] = set()
-        for _, m in msgs.get(names.EE_POSE, []):
+        for _, m in _life(msgs, names.EE_POSE, t_start, deaths):
             s = _ns(m.header.stamp)
             if lo <= s <= hi and s not in seen:  # a re-sent tick is the same tick
                 seen.add(s)
@@ -140,7 +180,7 @@ def _episodes(msgs: dict) -> list[BagEpisode]:
                     data.add_tick(s, ee, objects[s])
                     ep.object_track.append(objects[s])
         answered: set[int] = set()
-        for _, m in msgs.get(names.GRIPPER_CMD, []):
+        for _, m in _life(msgs, names.GRIPPER_CMD, t_start, deaths):
             s = _ns(m.header.stamp)
             if (
                 lo <= s < hi
@@ -153,13 +193,25 @@ def _episodes(msgs: dict) -> list[BagEpisode]:
         layout_msg = _latest_before(msgs.get(names.MAZE_LAYOUT, []), t_end)
         if task == "maze" and layout_msg is not None:
             ep.layout = MazeLayout.from_dict(json.loads(layout_msg.data)["layout"])
-        bins = [m for _, m in msgs.get(names.BIN_POSE, []) if lo <= _ns(m.header.stamp) <= hi]
+        bins = [m for _, m in _life(msgs, names.BIN_POSE, t_start, deaths) if lo <= _ns(m.header.stamp) <= hi]
         if bins:
             p = bins[0].pose.position
             ep.bin_pos = np.array([p.x, p.y, p.z])
-        ep.metrics = episode_metrics(data)
+        ep.metrics = episode_metrics(data, spec.control_dt, spec.action_scale)
+        if ep.fault:
+            ep.metrics["fault"] = ep.fault
         out.append(ep)
     return sorted(out, key=lambda e: e.index)
+
+
+def _kitchen_goal_joints(items: list[tuple[int, object]]) -> dict[int, np.ndarray]:
+    """Stamp -> the goal joints' readings [microwave, knob, slide] of each recorded device tick."""
+    out = {}
+    for _, m in items:
+        named = dict(zip(m.name, m.position, strict=False))
+        if all(j in named for j in KITCHEN_GOAL_JOINTS):
+            out[_ns(m.header.stamp)] = np.array([named[j] for j in KITCHEN_GOAL_JOINTS], dtype=float)
+    return out
 
 
 # colours and labels of the report's legend, one entry per kind of mark
@@ -170,6 +222,10 @@ BIN = "#2659bf"
 TABLE = "#e8dcc8"
 TABLE_EDGE = "#a08660"
 WALL = "#555555"
+# the kitchen's device angles: microwave hinge, bottom knob, burner slide
+MICROWAVE = "#9467bd"
+KNOB = "#ff7f0e"
+SLIDE = "#8c564b"
 PNG_DPI = 110
 FLAT_TASKS = ("maze", "easy_maze")  # goals on the gripper's travel plane: no side view
 
@@ -179,10 +235,26 @@ def _shows_height(task: str) -> bool:
     return task not in FLAT_TASKS
 
 
+def _kitchen_handles() -> list:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    return [
+        Line2D([], [], color=MICROWAVE, lw=1.5, label="microwave hinge [rad]"),
+        Line2D([], [], color=KNOB, lw=1.5, label="bottom knob [rad]"),
+        Line2D([], [], color=SLIDE, lw=1.5, label="burner slide [mm]"),
+        Patch(color="0.5", alpha=0.3, label="goal ± tolerance (shaded in each device's colour)"),
+        Line2D([], [], color="0.3", lw=1.0, ls=":", label="goal"),
+        Line2D([], [], color="k", marker="*", ls="none", ms=8, label="first tick at the goal"),
+    ]
+
+
 def _legend_handles(eps: list[BagEpisode]) -> list:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
+    if all(e.task == "kitchen" for e in eps):
+        return _kitchen_handles()
     handles = [
         Line2D([], [], color=GRIPPER, lw=1.5, label="gripper path"),
         Line2D([], [], color=GRIPPER, marker="o", ls="none", ms=5, label="gripper start"),
@@ -215,7 +287,7 @@ def _episode_arrays(ep: BagEpisode) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     ee = np.asarray(ep.data.ee, dtype=float).reshape(-1, 3)[order]
     ach = np.asarray(ep.data.achieved, dtype=float).reshape(-1, 3)[order]
     t = (stamps - stamps[0]) * 1e-9 if len(stamps) else np.zeros(0)
-    hit = np.flatnonzero(np.linalg.norm(ach - ep.data.goal, axis=1) <= ep.data.tolerance) if len(ach) else []
+    hit = np.flatnonzero(ep.data.error(ach) <= ep.data.tolerance) if len(ach) else []
     return t, ee, ach, (int(hit[0]) if len(hit) else None)
 
 
@@ -311,9 +383,52 @@ def _side_view(ax, ep: BagEpisode) -> None:
     ax.grid(alpha=0.3)
 
 
+def _time_axis(ax, t: np.ndarray) -> None:
+    if len(t) and t[-1] > 0:
+        ax.set_xlim(-0.03 * t[-1], t[-1] * 1.03)
+    ax.set_xlabel("t [s]", fontsize=7, labelpad=1)
+    ax.tick_params(labelsize=6)
+    ax.grid(alpha=0.3)
+
+
+def _kitchen_angles(ax, ep: BagEpisode) -> None:
+    """The microwave hinge and the bottom knob over time [rad], each with its goal ± tolerance."""
+    t, _, ach, hit = _episode_arrays(ep)
+    g, tol = ep.data.goal, ep.data.tolerance
+    few = len(t) <= 3
+    for i, colour in ((0, MICROWAVE), (1, KNOB)):
+        ax.axhspan(g[i] - tol, g[i] + tol, color=colour, alpha=0.15, lw=0, zorder=1)
+        ax.axhline(g[i], color=colour, lw=1.0, ls=":", zorder=2)
+        if len(t):
+            ax.plot(t, ach[:, i], "-", color=colour, lw=1.5, marker="." if few else None, zorder=3)
+        if hit is not None:
+            ax.plot(t[hit], ach[hit, i], "*", color="k", ms=8, zorder=6)
+    ax.set_ylim(MICROWAVE_RANGE[0] - 0.1, MICROWAVE_RANGE[1] + 0.1)
+    ax.set_ylabel("angle [rad]", fontsize=7, labelpad=1)
+    _time_axis(ax, t)
+
+
+def _kitchen_slide(ax, ep: BagEpisode) -> None:
+    """The bottom burner's slide over time [mm] with its goal."""
+    t, _, ach, hit = _episode_arrays(ep)
+    mm = ach[:, 2] * 1e3
+    goal = float(ep.data.goal[2]) * 1e3
+    ax.axhline(goal, color=SLIDE, lw=1.0, ls=":", zorder=2)
+    if len(t):
+        ax.plot(t, mm, "-", color=SLIDE, lw=1.5, marker="." if len(t) <= 3 else None, zorder=3)
+    if hit is not None:
+        ax.plot(t[hit], mm[hit], "*", color="k", ms=8, zorder=6)
+    lo = min(goal, BURNER_SLIDE_RANGE[0] * 1e3, *mm) - 1.0
+    hi = max(goal, BURNER_SLIDE_RANGE[1] * 1e3, *mm) + 1.0
+    ax.set_ylim(lo, hi)
+    ax.set_ylabel("slide [mm]", fontsize=7, labelpad=1)
+    _time_axis(ax, t)
+
+
 def figure(contents: BagContents):
     """One panel per episode: the top view (table, maze walls or bin, goal, gripper and block
-    paths), and below it, where the goal's height matters, the side view (z over time); one legend."""
+    paths), and below it, where the goal's height matters, the side view (z over time); the
+    kitchen's device angles and its burner slide over time instead; one legend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -331,18 +446,23 @@ def figure(contents: BagContents):
     for i, ep in enumerate(eps):
         r, c = divmod(i, cols)
         ax = fig.add_subplot(grid[r * per, c])
-        _top_view(ax, ep)
+        kitchen = ep.task == "kitchen"  # joint-value goals: the device angles over time
+        (_kitchen_angles if kitchen else _top_view)(ax, ep)
         m = ep.metrics
         verdict = f"success at {m['time_to_success_s']:.2f} s" if m["success"] else "failed"
+        if ep.fault:
+            verdict = f"faulted ({ep.fault} died)"
         ax.set_title(f"{ep.task} #{ep.index}: {verdict}", fontsize=9)
         if side and _shows_height(ep.task):
-            _side_view(fig.add_subplot(grid[r * per + 1, c]), ep)
+            (_kitchen_slide if kitchen else _side_view)(fig.add_subplot(grid[r * per + 1, c]), ep)
     if not eps:
         ax = fig.add_subplot(grid[0, 0])
         ax.set_axis_off()
         ax.text(0.5, 0.5, "no complete episode in this bag", ha="center", va="center")
     s = contents.summary
     views = "top view (x, y) and side view (z over time)" if side else "top view (x, y)"
+    if eps and all(e.task == "kitchen" for e in eps):
+        views = "device angles over time"
     shown = f" (the first {len(eps)} shown)" if len(contents.episodes) > len(eps) else ""
     fig.suptitle(
         f"success rate {s['success_rate']:.2f} over {s['episodes']} episodes{shown}: {views}", fontsize=10
@@ -462,5 +582,5 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes:
         for ep in contents.episodes:
             print(json.dumps({"episode": ep.index, **round_episode(ep.metrics)}))
-    print(json.dumps({**contents.summary, **extra}))
+    print(json.dumps({**contents.summary, "faults": contents.faults, **extra}))
     return 0

@@ -10,6 +10,21 @@ from lgr2_ros.graph.defaults, as launch/lgr2.launch.py's do. Each node's paramet
 from the parameter files (``--params-file FILE``, repeatable, a later one winning; default
 the shipped config/lgr2.yaml and config/<task>.yaml, as the launch file reads them); the
 options' values override them.
+
+A node that dies while the graph runs (any exit, ``kill -9`` included) is started again with
+the same parameters after ``--respawn-delay`` s (``--no-respawn``: its death stops the graph);
+its ``--crash-loop-deaths``-th death within ``--crash-loop-window`` s stops the graph with
+one line on stderr and exit status 1. The evaluate node is not respawned (its episodes,
+summary and bag are one run); it hears of every death and respawn on its stdin (its
+``fault_log``), ends the running episode as faulted and goes on once the node is back. A
+respawned sim_bridge's clock starts from zero, so the nodes on its sim time (planner,
+controller, perception) are stopped and started again with it.
+
+With ``--lifecycle`` sim_bridge and controller start as managed nodes (``lifecycle:=true``);
+once they are up, bringup configures both, then activates both (``python -m
+lgr2_ros.nodes.lifecycle``), before the evaluate node starts, and again for each of them that
+respawns, before the evaluate node hears of it. A refused transition stops the graph with the
+node's reason.
 """
 
 from __future__ import annotations
@@ -20,14 +35,18 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import fields
 from pathlib import Path
 
 from lgr2_ros.argtypes import at_least
+from lgr2_ros.control.servo import COMMAND_INTERFACES
 from lgr2_ros.graph import params_files
 from lgr2_ros.graph.defaults import MODES, PERCEPTION_CAMERA_RATE_HZ, POSES, TASKS, GraphChoices, graph_params
-from lgr2_ros.graph.supervisor import Graph
+from lgr2_ros.graph.supervisor import Death, Graph, Respawn, RespawnPolicy, Supervisor
+
+MANAGED = ("sim_bridge", "controller")  # the managed nodes of --lifecycle, in activation order
 
 
 def choices(args: argparse.Namespace) -> GraphChoices:
@@ -89,6 +108,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "CAP_SYS_NICE)",
     )
     parser.add_argument(
+        "--command-interface",
+        default=d.command_interface,
+        choices=COMMAND_INTERFACES,
+        help="the arm command of controller and sim_bridge: lgr2 (/lgr2/gripper_cmd) or servo (a MoveIt "
+        "Servo twist and a gripper forward-command topic; see docs/ros.md)",
+    )
+    parser.add_argument(
+        "--lifecycle",
+        action="store_true",
+        help="start sim_bridge and controller as managed (lifecycle) nodes and drive them to active "
+        "(configure, then activate) once they are up",
+    )
+    parser.add_argument(
         "--evaluate",
         type=at_least(0),
         default=d.evaluate,
@@ -106,6 +138,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="a ros2 parameter file (<node>: ros__parameters: ...) for the nodes; repeatable, a later "
         "one wins; the options override it (default: the shipped config/lgr2.yaml and config/TASK.yaml)",
+    )
+    parser.add_argument(
+        "--no-respawn",
+        dest="respawn",
+        action="store_false",
+        help="a node that dies stops the graph (default: it is started again with the same parameters)",
+    )
+    parser.add_argument(
+        "--respawn-delay",
+        type=at_least(0, float),
+        default=d.respawn_delay,
+        metavar="S",
+        help="seconds between a node's death and its restart",
+    )
+    loop = RespawnPolicy()
+    parser.add_argument(
+        "--crash-loop-deaths",
+        type=at_least(1),
+        default=loop.deaths,
+        metavar="N",
+        help="the N-th death of one node within --crash-loop-window s is a crash loop: the graph stops",
+    )
+    parser.add_argument(
+        "--crash-loop-window",
+        type=at_least(0.001, float),
+        default=loop.window_s,
+        metavar="S",
+        help="the crash-loop window in seconds",
     )
     parser.add_argument("--log-dir", default=None, help="one log file per node (default: stderr)")
     parser.add_argument(
@@ -145,6 +205,22 @@ def check(args: argparse.Namespace) -> None:
             raise SystemExit(f"lgr2 bringup: {e}") from None
 
 
+def respawn_policy(args: argparse.Namespace) -> RespawnPolicy | None:
+    """The supervisor's rule (None with --no-respawn: the first death stops the graph)."""
+    if not args.respawn:
+        return None
+    return RespawnPolicy(args.respawn_delay, args.crash_loop_deaths, args.crash_loop_window)
+
+
+def _tell(ev: subprocess.Popen, record: str) -> None:
+    """One line of the fault log to the evaluate node (its ``fault_log`` is its stdin)."""
+    try:
+        ev.stdin.write(record.encode() + b"\n")
+        ev.stdin.flush()
+    except (BrokenPipeError, OSError):  # it has exited: its summary says what it saw
+        pass
+
+
 def run(args: argparse.Namespace) -> int:
     check(args)
     graph = Graph(Path(args.log_dir) if args.log_dir else None)
@@ -161,10 +237,38 @@ def run(args: argparse.Namespace) -> int:
         evaluate = nodes.pop("evaluate", None)
         for node, params in nodes.items():
             graph.start(node, params)
-        if evaluate is not None:
-            ev = graph.start("evaluate", evaluate, stdout=subprocess.PIPE)
-            while ev.poll() is None and not stopping["flag"] and not graph.failed():
-                time.sleep(0.1)
+        # a respawned bridge's clock starts from zero: the nodes on its sim time start again with it
+        on_sim_time = [n for n, p in nodes.items() if p.get("use_sim_time")]
+        supervisor = Supervisor(graph, respawn_policy(args), nodes, {"sim_bridge": on_sim_time}, args.grace)
+        managed = [n for n in MANAGED if nodes.get(n, {}).get("lifecycle")]
+        refused = _activate(managed, graph, stopping) if managed else None
+        if refused is not None:
+            raise SystemExit(f"lgr2 bringup: {refused}")
+        ev = None
+        if evaluate is not None:  # not respawned: its episodes, summary and bag are one run
+            evaluate = {**evaluate, "fault_log": "/dev/stdin"}
+            ev = graph.start("evaluate", evaluate, stdout=subprocess.PIPE, stdin=subprocess.PIPE)
+        else:
+            print(
+                f"lgr2 bringup: {', '.join(graph.procs)} running (pid {os.getpid()}); Ctrl-C stops",
+                file=sys.stderr,
+                flush=True,
+            )
+        while (
+            not stopping["flag"]
+            and supervisor.fatal is None
+            and refused is None
+            and (ev is None or ev.poll() is None)
+        ):
+            for event in supervisor.poll():
+                if event is not supervisor.fatal:
+                    print(f"lgr2 bringup: {_explain(event, supervisor.policy)}", file=sys.stderr, flush=True)
+                if isinstance(event, Respawn) and event.node in managed:  # active before evaluate hears
+                    refused = refused or _activate([event.node], graph, stopping)
+                if ev is not None:
+                    _tell(ev, event.record())
+            time.sleep(0.1)
+        if ev is not None:
             if ev.poll() is None:
                 ev.send_signal(signal.SIGINT)
             out, _ = ev.communicate(timeout=30)
@@ -176,24 +280,57 @@ def run(args: argparse.Namespace) -> int:
                     from lgr2_ros.bagio.report import plot, read_bag
 
                     png = plot(read_bag(args.bag), Path(args.bag) / "report.png")
-                    print(f"lgr2 bringup: top view of the episodes in {png}", file=sys.stderr)
+                    print(f"lgr2 bringup: the episodes' report in {png}", file=sys.stderr)
             else:
                 code = 1
-        else:
-            print(
-                f"lgr2 bringup: {', '.join(graph.procs)} running (pid {os.getpid()}); Ctrl-C stops",
-                file=sys.stderr,
-                flush=True,
-            )
-            while not stopping["flag"] and not graph.failed():
-                time.sleep(0.2)
-        failed = graph.failed()
-        if failed:
-            print(f"lgr2 bringup: {'; '.join(failed)}", file=sys.stderr)
-            code = code or 1
+            if ev.returncode not in (0, None):
+                print(f"lgr2 bringup: evaluate exited with {ev.returncode}", file=sys.stderr)
+                code = code or 1
+        if supervisor.fatal is not None:
+            print(f"lgr2 bringup: {supervisor.why_stopped()}", file=sys.stderr, flush=True)
+            code = 1
+        if refused is not None:
+            print(f"lgr2 bringup: {refused}; stopping the graph", file=sys.stderr, flush=True)
+            code = 1
     finally:
         codes = graph.stop(args.grace)
     unclean = {n: c for n, c in codes.items() if c not in (0, None)}
     if unclean:
         print(f"lgr2 bringup: unclean exits {unclean}", file=sys.stderr)
     return code
+
+
+def _activate(nodes: list[str], graph: Graph, stopping: dict[str, bool]) -> str | None:
+    """Configure, then activate, the managed ``nodes``; the refusal's reason, or None once active.
+
+    A node that dies meanwhile ends the wait with None: its death is the supervisor's, and its
+    respawn is driven again.
+    """
+    with tempfile.TemporaryFile("w+") as err:
+        driver = subprocess.Popen(
+            [sys.executable, "-m", "lgr2_ros.nodes.lifecycle", *nodes],
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+            start_new_session=True,
+        )
+        while driver.poll() is None:
+            if stopping["flag"] or any(graph.procs[n].poll() is not None for n in nodes):
+                driver.kill()
+                driver.wait()
+                return None
+            time.sleep(0.05)
+        if driver.returncode == 0:
+            return None
+        err.seek(0)
+        said = [ln for ln in err.read().splitlines() if ln.startswith("lifecycle: ")]
+    return said[-1] if said else f"the lifecycle driver exited with {driver.returncode}"
+
+
+def _explain(event: object, policy: RespawnPolicy | None) -> str:
+    """A death with its count and when it restarts, a restart it causes, or a respawn."""
+    if isinstance(event, Death) and policy is not None:
+        return (
+            f"{event.describe()} ({event.deaths} of {policy.deaths} deaths within {policy.window_s:g} s "
+            f"that stop the graph); respawning in {policy.delay_s:g} s"
+        )
+    return event.describe()

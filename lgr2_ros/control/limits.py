@@ -87,6 +87,8 @@ class CommandLimiter:
                 reasons.append("speed")
         self.velocity = v
         self.grip = float(a[3])
+        if "speed" not in reasons and "accel" not in reasons:
+            return a.copy(), reasons  # unlimited: the action itself, to the bit (lockstep = in-process)
         return np.array([*(v * c.dt / c.action_scale), self.grip]), reasons
 
 

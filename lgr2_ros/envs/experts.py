@@ -141,9 +141,11 @@ def make_expert(env: Any) -> Expert:
     if task == "bin":
         return BinExpert()
     if task == "kitchen":
+        from lgr2_ros.envs.kitchen import KitchenEnv
         from lgr2_ros.envs.kitchen_expert import KitchenExpert
 
-        return KitchenExpert(base)
+        # without the env (the ROS controller) it reads the same geometry from the kitchen's MJCF
+        return KitchenExpert(base if isinstance(base, KitchenEnv) else None)
     raise ValueError(f"no scripted expert for task {task!r}")
 
 

@@ -35,7 +35,8 @@ from gymnasium_robotics.envs.franka_kitchen.kitchen_env import OBS_ELEMENT_GOALS
 
 from lgr2_ros.envs.camera import D435_FOVY_DEG, CameraRenderMixin, RealSenseCamera
 from lgr2_ros.envs.fetch_frame import SIM_STATE, sim_state
-from lgr2_ros.world.tasks import TASKS
+from lgr2_ros.world.kitchen_target import next_target
+from lgr2_ros.world.tasks import KITCHEN_ACTION_SCALE, KITCHEN_GOAL_JOINTS, TASKS
 
 KITCHEN_MODEL = "../assets/kitchen_franka/kitchen_assets/kitchen_env_model.xml"
 CAMERA_NAME = "d435"
@@ -54,13 +55,13 @@ FRANKA_KITCHEN_INIT_QPOS = np.array([
 ])
 # fmt: on
 
-GOAL_JOINTS = ("microwave", "knob_Joint_2", "bottom_left_burner")
+GOAL_JOINTS = KITCHEN_GOAL_JOINTS
 DEFAULT_GOAL = np.concatenate([OBS_ELEMENT_GOALS["microwave"], OBS_ELEMENT_GOALS["bottom burner"]])
 ARM_DOF = 7
 N_ROBOT = 9
 ARM_BODIES = (*(f"panda0_link{i}" for i in range(1, 8)), "panda0_leftfinger", "panda0_rightfinger")
 EE_SITE = "end_effector"
-DEFAULT_ACTION_SCALE = 0.03
+DEFAULT_ACTION_SCALE = KITCHEN_ACTION_SCALE
 IK_ITERATIONS = 3
 IK_DAMPING = 0.03
 IK_MAX_STEP = 0.1
@@ -68,9 +69,6 @@ NULL_GAIN = 0.1
 # Orientation rows weigh less than position rows: where the start orientation cannot be held
 # (near the knob panel) the hand tilts a little instead of missing its position.
 ROT_WEIGHT = 0.3
-# The end-effector target is kept inside this world box (covers microwave, stove and start pose).
-EE_LOW = np.array([-1.10, -0.10, 1.55])
-EE_HIGH = np.array([0.30, 0.75, 2.50])
 
 
 def _look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -340,9 +338,7 @@ class KitchenEnv(CameraRenderMixin, GoalEnv, EzPickle):
             )
         a = np.clip(a, -1.0, 1.0)
         ee = self.data.site_xpos[self._ee_site]
-        target = np.clip(self._ee_target + self.action_scale * a[:3], EE_LOW, EE_HIGH)
-        lead = self.max_target_lead
-        self._ee_target = ee + np.clip(target - ee, -lead, lead)
+        self._ee_target = next_target(self._ee_target, ee, self.action_scale * a[:3], self.max_target_lead)
         ctrl = np.empty(N_ROBOT)
         ctrl[:ARM_DOF] = self._solve_ik(self._ee_target)
         ctrl[ARM_DOF:] = 0.5 * (a[3] + 1.0) * self._finger_open

@@ -1,8 +1,12 @@
-"""The sim bridge's core: a Fetch-frame task stepped by commands, on a simulated clock.
+"""The sim bridge's core: a task stepped by commands, on a simulated clock.
 
-Sim time advances by one control period per step and by one period at a reset, so every
-tick (state publication) has a new, unique stamp; the lockstep gate accepts exactly one
-command per tick: the one stamped with that tick.
+Sim time advances by one control period (the task's: 0.04 s, the kitchen's 0.08 s) per step
+and by one period at a reset, so every tick (state publication) has a new, unique stamp; the
+lockstep gate accepts exactly one command per tick: the one stamped with that tick.
+
+The kitchen's snapshot is the environment's own observation of the tick, cut into the topics'
+parts: the arm's and the devices' readings carry FrankaKitchen's sensor noise, as a real arm's
+encoders would, so a graph rebuilds exactly the observation the policy was trained on.
 """
 
 from __future__ import annotations
@@ -15,9 +19,7 @@ import numpy as np
 
 import lgr2_ros.envs as lgr2_envs
 from lgr2_ros.graph.state import Snapshot, check_task
-from lgr2_ros.world import workspace as ws
-
-DT_NS = round(ws.CONTROL_DT * 1e9)
+from lgr2_ros.world.tasks import spec
 
 
 def _rot_to_quat(r: np.ndarray) -> np.ndarray:
@@ -34,16 +36,19 @@ class SimBridgeCore:
         check_task(task)
         self.task = task
         self.env = lgr2_envs.make(task, width=width, height=height).unwrapped
+        self.dt = spec(task).control_dt
+        self.dt_ns = round(self.dt * 1e9)
         self.seed = seed
         self.time_ns = 0
         self.episode: dict[str, Any] = {}
         self.steps = 0
+        self.obs: dict[str, np.ndarray] = {}  # the environment's last observation
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> dict[str, Any]:
         """A new episode; returns its description (what the reset service answers)."""
         seed = self.seed if seed is None else int(seed)
-        self.env.reset(seed=seed, options=options or {})
-        self.time_ns += DT_NS
+        self.obs, _ = self.env.reset(seed=seed, options=options or {})
+        self.time_ns += self.dt_ns
         self.steps = 0
         e = self.env
         ep: dict[str, Any] = {
@@ -62,12 +67,24 @@ class SimBridgeCore:
         return ep
 
     def step(self, action: np.ndarray) -> None:
-        self.env.step(np.asarray(action, dtype=float))
-        self.time_ns += DT_NS
+        self.obs = self.env.step(np.asarray(action, dtype=float))[0]
+        self.time_ns += self.dt_ns
         self.steps += 1
 
     def snapshot(self) -> Snapshot:
         e = self.env
+        if self.task == "kitchen":
+            o = self.obs["observation"]
+            part = {k: o[a:b].copy() for k, (a, b) in e.obs_layout.items()}
+            return Snapshot(
+                self.time_ns,
+                part["ee_pos"],
+                robot_q=part["robot_qpos"],
+                robot_v=part["robot_qvel"],
+                ee_target=part["ee_target"],
+                object_q=part["object_qpos"],
+                object_v=part["object_qvel"],
+            )
         obj_pos = obj_quat = bin_pos = fingers = None
         if self.task != "maze":
             fingers = e.finger_opening

@@ -15,7 +15,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from lgr2_msgs_py import names
 from lgr2_ros.control.limits import LimitConfig
+from lgr2_ros.control.servo import COMMAND_INTERFACES
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.tasks import TASKS as TASK_SPECS
 
@@ -33,20 +35,39 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "start_paused": False,
         "stats_period": 1.0,
         "rt_priority": 0,
+        "base_frame": names.BASE_FRAME,
+        "tool_frame": names.TOOL_FRAME,
+        "command_interface": "lgr2",
+        "servo_twist_topic": names.SERVO_TWIST,
+        "gripper_command_topic": names.GRIPPER_COMMANDS,
+        "servo_frame": names.BASE_FRAME,
+        "lifecycle": False,
     },
     "perception": {
         "task": "pick_place",
         "extrinsics": [0.0],
+        "extrinsics_source": "tf",
         "min_pixels": 12,
         "measure_error": True,
         "report_every": 10,
+        "filter": "none",  # docs/perception.md: the tracker's smaller error bought no successes
+        "filter_lead": ws.CONTROL_DT,
     },
     "language": {"task": "pick_place", "backend": "rules"},
-    "planner": {"task": "pick_place", "k": 0, "policy": "expert", "poses": "ground_truth"},
+    "planner": {
+        "task": "pick_place",
+        "k": 0,
+        "policy": "expert",
+        "poses": "ground_truth",
+        "pose_source": "topic",
+        "tool_frame": names.TOOL_FRAME,
+    },
     "controller": {
         "task": "pick_place",
         "policy": "expert",
         "poses": "ground_truth",
+        "pose_source": "topic",
+        "tool_frame": names.TOOL_FRAME,
         "max_speed": LimitConfig.max_speed,
         "max_accel": LimitConfig.max_accel,
         "watchdog_timeout": 0.1,
@@ -55,6 +76,11 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "subgoal_sync": "latest",
         "use_fixed_velocity": False,
         "fixed_velocity": 0.0,
+        "command_interface": "lgr2",
+        "servo_twist_topic": names.SERVO_TWIST,
+        "gripper_command_topic": names.GRIPPER_COMMANDS,
+        "servo_frame": names.BASE_FRAME,
+        "lifecycle": False,
     },
     "evaluate": {
         "task": "pick_place",
@@ -68,6 +94,7 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "ack_timeout": 30.0,
         "episode_timeout": 120.0,
         "record_images": True,
+        "fault_log": "",
     },
 }
 
@@ -96,6 +123,23 @@ _POSES_INFO = ParamInfo(
     choices=("ground_truth", "perceived"),
 )
 _RT = ParamInfo("SCHED_FIFO priority of every thread of the process (0: normal scheduling)", 0, 99)
+_POSE_SOURCE = ParamInfo(
+    "where the gripper pose comes from: topic (/lgr2/ee_pose) or tf (world -> tool_frame from /tf)",
+    choices=("topic", "tf"),
+)
+_TOOL_FRAME = ParamInfo("the gripper's TF frame: the grip point between the fingertips")
+_TWIST_TOPIC = ParamInfo(
+    "command_interface servo: the geometry_msgs/TwistStamped topic (MoveIt Servo's input)"
+)
+_GRIPPER_TOPIC = ParamInfo(
+    "command_interface servo: the std_msgs/Float64MultiArray gripper topic (a forward_command_controller's)"
+)
+_SERVO_FRAME = ParamInfo(
+    "command_interface servo: the twist's header.frame_id (axes parallel to the world frame)"
+)
+_LIFECYCLE = ParamInfo(
+    "a managed (lifecycle) node: starts unconfigured, runs only while active (ros2 lifecycle set)"
+)
 
 # One ParamInfo per entry of NODE_DEFAULTS (tests/test_graph_defaults.py checks they match).
 PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
@@ -127,17 +171,35 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
             "seconds between 'stats' reports (tick rate, latency) on /lgr2/status", 0.05, 3600.0
         ),
         "rt_priority": _RT,
+        "base_frame": ParamInfo("the arm's base frame on /tf_static (its parent: world)"),
+        "tool_frame": ParamInfo("the gripper's frame on /tf, child of base_frame, at every tick"),
+        "command_interface": ParamInfo(
+            "the command it obeys: lgr2 (/lgr2/gripper_cmd) or servo (the twist and gripper topics)",
+            choices=COMMAND_INTERFACES,
+        ),
+        "servo_twist_topic": _TWIST_TOPIC,
+        "gripper_command_topic": _GRIPPER_TOPIC,
+        "servo_frame": _SERVO_FRAME,
+        "lifecycle": _LIFECYCLE,
     },
     "perception": {
         "task": _TASK,
-        "extrinsics": ParamInfo(
-            "optical frame in the world as [x, y, z, qx, qy, qz, qw]; [0.0]: from /lgr2/camera_pose"
+        "extrinsics": ParamInfo("optical frame in the world as [x, y, z, qx, qy, qz, qw]; [0.0]: none"),
+        "extrinsics_source": ParamInfo(
+            "the camera pose: tf (world -> the image's frame; until known, then /lgr2/camera_pose, "
+            "then extrinsics), topic (/lgr2/camera_pose, until then extrinsics) or param (extrinsics)",
+            choices=("tf", "topic", "param"),
         ),
         "min_pixels": ParamInfo("fewest segmented pixels that make a detection", 1, 10_000_000),
         "measure_error": ParamInfo("in sim, report the error against the ground-truth poses"),
         "report_every": ParamInfo(
             "frames between error reports on /lgr2/status", 1, 1_000_000, read_only=False
         ),
+        "filter": ParamInfo(
+            "the block pose: kalman (tracked at every state tick, carried while held) or none (raw)",
+            choices=("none", "kalman"),
+        ),
+        "filter_lead": ParamInfo("with filter kalman: how far ahead (s) each tick's estimate is", 0.0, 1.0),
     },
     "language": {
         "task": _TASK,
@@ -148,11 +210,15 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
         "k": ParamInfo("ticks between new subgoals (0: the policy's own k, else the task's)", 0, 100_000),
         "policy": _POLICY,
         "poses": _POSES_INFO,
+        "pose_source": _POSE_SOURCE,
+        "tool_frame": _TOOL_FRAME,
     },
     "controller": {
         "task": _TASK,
         "policy": _POLICY,
         "poses": _POSES_INFO,
+        "pose_source": _POSE_SOURCE,
+        "tool_frame": _TOOL_FRAME,
         "max_speed": ParamInfo(
             "speed limit of the commanded gripper velocity in m/s (live: the next tick obeys it)",
             0.001,
@@ -181,6 +247,15 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
         "fixed_velocity": ParamInfo(
             "the velocity (m/s) the observation gets with use_fixed_velocity", -10.0, 10.0
         ),
+        "command_interface": ParamInfo(
+            "the arm command: lgr2 (/lgr2/gripper_cmd only) or servo (also a MoveIt Servo twist and a "
+            "gripper command)",
+            choices=COMMAND_INTERFACES,
+        ),
+        "servo_twist_topic": _TWIST_TOPIC,
+        "gripper_command_topic": _GRIPPER_TOPIC,
+        "servo_frame": _SERVO_FRAME,
+        "lifecycle": _LIFECYCLE,
     },
     "evaluate": {
         "task": _TASK,
@@ -194,6 +269,10 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
         "ack_timeout": ParamInfo("seconds to wait for the planner to take an instruction", 0.0, 86400.0),
         "episode_timeout": ParamInfo("wall-clock seconds an episode may take", 0.0, 86400.0),
         "record_images": ParamInfo("record the camera topics in the bag"),
+        "fault_log": ParamInfo(
+            "a file of the supervisor's node deaths and respawns, one JSON line each, followed to "
+            "mark faulted episodes (lgr2 bringup: /dev/stdin; empty: none)"
+        ),
     },
 }
 
@@ -236,6 +315,12 @@ class GraphChoices:
     ``evaluate``: episodes for the evaluate node (0: no evaluate node; the bridge then runs
     at once instead of waiting paused for the evaluator). ``sim``: a sim_bridge publishes
     /clock and the other nodes use it (false: an arm driver and wall time).
+    ``command_interface``: the controller's and the bridge's (given to them only when it is
+    not the default, so a parameter file can choose it too).
+    ``respawn``, ``respawn_delay``: the launcher starts a node that died again after that many
+    seconds (the evaluate node excepted); no node parameter.
+    ``lifecycle``: the bridge and the controller start as managed nodes (``lifecycle:=true``,
+    given only then) and the launcher drives them to active (configure, then activate).
     """
 
     task: str = _BRIDGE["task"]
@@ -253,13 +338,26 @@ class GraphChoices:
     evaluate: int = 0
     bag: str = NODE_DEFAULTS["evaluate"]["bag"]
     sim: bool = True
+    command_interface: str = _CONTROLLER["command_interface"]
+    respawn: bool = True
+    respawn_delay: float = 1.0
+    lifecycle: bool = False
 
 
-def controller_sync(mode: str, watchdog_timeout: float) -> dict[str, Any]:
-    """The lockstep rule: the controller's watchdog and subgoal pairing for a bridge ``mode``."""
+# A realtime watchdog waits at least this many of the task's ticks: a timeout shorter than the
+# tick period would stop every tick of a slower task (the kitchen ticks at 12.5 Hz).
+WATCHDOG_MIN_TICKS = 2
+
+
+def controller_sync(mode: str, watchdog_timeout: float, tick_s: float = ws.CONTROL_DT) -> dict[str, Any]:
+    """The lockstep rule: the controller's watchdog and subgoal pairing for a bridge ``mode``
+    (a realtime watchdog of at least ``WATCHDOG_MIN_TICKS`` ticks of ``tick_s``; 0 stays off)."""
     lockstep = mode == "lockstep"
+    timeout = float(watchdog_timeout)
+    if timeout > 0:
+        timeout = max(timeout, WATCHDOG_MIN_TICKS * tick_s)
     return {
-        "watchdog_timeout": 0.0 if lockstep else float(watchdog_timeout),
+        "watchdog_timeout": 0.0 if lockstep else timeout,
         "subgoal_sync": "stamp" if lockstep else "latest",
     }
 
@@ -271,6 +369,8 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
     if c.perception and camera <= 0:
         camera = PERCEPTION_CAMERA_RATE_HZ
     nodes: dict[str, dict[str, Any]] = {}
+    interface = {"command_interface": c.command_interface} if c.command_interface != "lgr2" else {}
+    managed = {"lifecycle": True} if c.lifecycle else {}
     if c.sim:
         nodes["sim_bridge"] = {
             "task": c.task,
@@ -281,6 +381,8 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
             "height": c.height,
             "start_paused": c.evaluate > 0,
             "rt_priority": c.rt_priority,
+            **interface,
+            **managed,
         }
     nodes["language"] = {"task": c.task, "backend": c.backend}
     nodes["planner"] = {"task": c.task, "policy": c.policy, "poses": c.poses, **sim_time}
@@ -288,8 +390,10 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
         "task": c.task,
         "policy": c.policy,
         "poses": c.poses,
-        **controller_sync(c.mode, c.watchdog_timeout),
+        **controller_sync(c.mode, c.watchdog_timeout, TASK_SPECS[c.task].control_dt),
         "rt_priority": c.rt_priority,
+        **interface,
+        **managed,
         **sim_time,
     }
     if c.perception:
@@ -336,7 +440,8 @@ def choices_from_strings(values: Mapping[str, str]) -> GraphChoices:
                 kw[f.name] = kind(text)
         except ValueError:
             raise ValueError(f"{f.name}:={text!r}: expected {_EXPECTED[kind]}") from None
-    for name, allowed in (("task", TASKS), ("mode", MODES), ("poses", POSES)):
+    checked = (("task", TASKS), ("mode", MODES), ("poses", POSES), ("command_interface", COMMAND_INTERFACES))
+    for name, allowed in checked:
         if name in kw and kw[name] not in allowed:
             raise ValueError(f"{name}:={kw[name]!r}: one of {', '.join(allowed)}")
     return GraphChoices(**kw)

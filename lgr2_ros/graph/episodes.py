@@ -17,6 +17,11 @@ def instruction_for(task: str, episode: dict[str, Any]) -> str:
         return f"put the block in the bin at x {bx:.3f}, y {by:.3f}"
     if task == "maze":
         return f"move the gripper to x {x:.3f}, y {y:.3f}"
+    if task == "kitchen":  # joint values: door and knob in rad, the burner slide in m
+        return (
+            f"open the microwave to {x:.3f} rad and turn the bottom burner knob to {y:.3f} rad, "
+            f"slide {z:.4f} m"
+        )
     raise ValueError(f"no instruction template for task {task!r}")
 
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from lgr2_ros.graph.policies import HighLevel
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot
-from lgr2_ros.world.tasks import subgoal_bounds
+from lgr2_ros.world.tasks import spec, subgoal_bounds
 
 
 @dataclass(frozen=True)
@@ -16,7 +16,7 @@ class PlannerStep:
     subgoal: np.ndarray
     new: bool  # chosen at this tick (every k ticks)
     success: bool  # the goal was reached at this tick for the first time
-    distance: float
+    distance: float  # the task's goal error: the largest sub-task's (one for the xyz tasks)
 
 
 class PlannerCore:
@@ -24,6 +24,7 @@ class PlannerCore:
         if k < 1:
             raise ValueError(f"k must be at least 1 tick, got {k}")
         self.task, self.k, self.high, self.builder = task, k, high, builder
+        self.spec = spec(task)
         self.goal: np.ndarray | None = None
         self.tolerance = 0.05
         self._ticks = 0
@@ -58,7 +59,7 @@ class PlannerCore:
                 raise ValueError(f"the higher-level policy returned an invalid subgoal {sg.tolist()}")
             self._subgoal = np.clip(sg, low, high)
         self._ticks += 1
-        d = float(np.linalg.norm(obs["achieved_goal"] - self.goal))
+        d = float(self.spec.goal_error(obs["achieved_goal"], self.goal))
         self._last_stamp, self._last_distance = s.stamp_ns, d
         success = d <= self.tolerance and not self._succeeded
         self._succeeded |= success

@@ -6,6 +6,10 @@ with that stamp, so a consumer never mixes the gripper of tick t with the block 
 (topics arrive in any order). ``ObservationBuilder`` rebuilds the task's observation
 exactly as the environment lays it out; velocities come from finite differences of the
 poses (what a real arm and a camera give), or a fixed value (the paper's hardware trick).
+
+The kitchen's state is in joint space: the arm's joints (/joint_states), the Cartesian target
+its controller holds, the kitchen's device joints and the kettle, each with the measured
+velocities the topics carry (as the environment's observation has them, sensor noise included).
 """
 
 from __future__ import annotations
@@ -15,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lgr2_msgs_py.names import KITCHEN_DEVICE_JOINTS
 from lgr2_ros.world.maze_layout import MazeLayout
-from lgr2_ros.world.tasks import TASKS
+from lgr2_ros.world.tasks import KITCHEN_GOAL_JOINTS, TASKS
 
 GRAPH_TASKS = tuple(t.name for t in TASKS.values() if t.on_graph)
 
@@ -29,6 +34,44 @@ class Snapshot:
     object_pos: np.ndarray | None = None  # (3,)
     object_quat: np.ndarray | None = None  # (4,) xyzw
     bin_pos: np.ndarray | None = None  # (3,)
+    # the kitchen: arm joints, the Cartesian target, object qpos / qvel in the env's layout
+    robot_q: np.ndarray | None = None  # (9,)
+    robot_v: np.ndarray | None = None  # (9,)
+    ee_target: np.ndarray | None = None  # (3,)
+    object_q: np.ndarray | None = None  # (21,) device joints (14), kettle xyz + wxyz
+    object_v: np.ndarray | None = None  # (20,) device joints (14), kettle linear + angular
+
+
+# The goal joints' places among the kitchen's device joints (and so in ``Snapshot.object_q``).
+KITCHEN_GOAL_INDEX = np.array([KITCHEN_DEVICE_JOINTS.index(j) for j in KITCHEN_GOAL_JOINTS])
+N_DEVICES = len(KITCHEN_DEVICE_JOINTS)
+
+
+def kitchen_objects(
+    device_q: np.ndarray,
+    device_v: np.ndarray,
+    kettle: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The env's object qpos (21) and qvel (20) of the device joints and the kettle's
+    (position, xyzw orientation, linear, angular velocity); MuJoCo's free joint is xyz + wxyz."""
+    pos, (x, y, z, w), lin, ang = (np.asarray(v, dtype=float) for v in kettle)
+    q = np.concatenate([device_q, pos, [w, x, y, z]])
+    return q, np.concatenate([device_v, lin, ang])
+
+
+def split_kitchen_objects(
+    object_q: np.ndarray, object_v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """``kitchen_objects`` inverted: device q, device v and the kettle (what the topics carry)."""
+    n = N_DEVICES
+    w, x, y, z = object_q[n + 3 : n + 7]
+    kettle = (
+        object_q[n : n + 3].copy(),
+        np.array([x, y, z, w]),
+        object_v[n : n + 3].copy(),
+        object_v[n + 3 :].copy(),
+    )
+    return object_q[:n].copy(), object_v[:n].copy(), kettle
 
 
 def required_inputs(task: str) -> tuple[str, ...]:
@@ -36,6 +79,8 @@ def required_inputs(task: str) -> tuple[str, ...]:
     check_task(task)
     if task == "maze":
         return ("ee",)
+    if task == "kitchen":
+        return ("ee", "ee_target", "joints", "devices", "kettle")
     if task == "bin":
         return ("ee", "fingers", "object", "bin")
     return ("ee", "fingers", "object")
@@ -85,6 +130,18 @@ class TickAssembler:
     @staticmethod
     def _snapshot(stamp_ns: int, v: dict[str, object]) -> Snapshot:
         obj = v.get("object")
+        if "devices" in v:
+            (robot_q, robot_v), (dev_q, dev_v) = v["joints"], v["devices"]
+            object_q, object_v = kitchen_objects(dev_q, dev_v, v["kettle"])
+            return Snapshot(
+                stamp_ns=stamp_ns,
+                ee=np.asarray(v["ee"], dtype=float),
+                robot_q=np.asarray(robot_q, dtype=float),
+                robot_v=np.asarray(robot_v, dtype=float),
+                ee_target=np.asarray(v["ee_target"], dtype=float),
+                object_q=object_q,
+                object_v=object_v,
+            )
         return Snapshot(
             stamp_ns=stamp_ns,
             ee=np.asarray(v["ee"], dtype=float),
@@ -138,6 +195,10 @@ class ObservationBuilder:
     def achieved(self, s: Snapshot) -> np.ndarray:
         if self.task in ("maze", "reach"):
             return s.ee.copy()
+        if self.task == "kitchen":
+            if s.object_q is None:
+                raise ValueError("task kitchen needs the device joints (/lgr2/kitchen/devices)")
+            return s.object_q[KITCHEN_GOAL_INDEX].copy()
         if s.object_pos is None:
             raise ValueError(f"task {self.task} needs the object pose")
         return s.object_pos.copy()
@@ -155,6 +216,17 @@ class ObservationBuilder:
         grip = (s.ee - p.ee) / dt
         return np.concatenate([lin, ang, grip])
 
+    def _kitchen(self, s: Snapshot) -> np.ndarray:
+        """[ee, ee target, robot q, robot v, object q, object v]: the kitchen env's layout."""
+        parts = (s.ee_target, s.robot_q, s.robot_v, s.object_q, s.object_v)
+        if any(p is None for p in parts):
+            raise ValueError("task kitchen needs the joint states, the ee target, the devices and the kettle")
+        robot_v, object_v = s.robot_v, s.object_v
+        if self.fixed_velocity is not None:
+            robot_v = np.full(robot_v.shape, float(self.fixed_velocity))
+            object_v = np.full(object_v.shape, float(self.fixed_velocity))
+        return np.concatenate([s.ee, s.ee_target, s.robot_q, robot_v, s.object_q, object_v])
+
     def build(self, s: Snapshot, desired_goal: np.ndarray) -> dict[str, np.ndarray]:
         """Observation dict; a new stamp advances the finite-difference memory."""
         goal = np.asarray(desired_goal, dtype=float)
@@ -162,6 +234,8 @@ class ObservationBuilder:
             if self.layout is None:
                 raise ValueError("the maze observation needs the maze layout (/lgr2/maze_layout)")
             obs = np.concatenate([s.ee, self.layout.grid.reshape(-1).astype(np.float64)])
+        elif self.task == "kitchen":
+            obs = self._kitchen(s)
         else:
             if s.object_pos is None or s.fingers is None:
                 raise ValueError(f"task {self.task} needs the object pose and the finger state")

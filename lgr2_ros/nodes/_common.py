@@ -2,7 +2,8 @@
 
 A node declares its row of lgr2_ros.graph.defaults.NODE_DEFAULTS, the table the launchers
 read too, each parameter with the descriptor of its row of PARAM_INFO (description, type,
-range, read-only), and serves the standard parameter services (``ros2 param list/get/set/dump``).
+range, read-only), and serves the standard parameter services (``ros2 param list/get/set/dump``);
+a node with ``lifecycle:=true`` is a managed node (lgr2_ros.nodes.lifecycle).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import rclpy
@@ -31,6 +33,7 @@ from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
 from lgr2_ros.graph import diagnostics as diag
 from lgr2_ros.graph.defaults import NODE_DEFAULTS, PARAM_INFO, ParamInfo
+from lgr2_ros.nodes.lifecycle import Lifecycle
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -102,6 +105,12 @@ class Lgr2Node(Node):
     ``loop_values()`` adds values to the ``loop`` part. A node with a loop calls
     ``start_ticking()`` once and ``tick()`` per tick (StateInputs per assembled snapshot, the
     bridge per published tick).
+
+    A node with a ``lifecycle`` parameter set true is managed: ``self.lifecycle`` is its state
+    machine (lgr2_ros.nodes.lifecycle.Lifecycle), its services on the parameter host as the
+    parameter services are, its transitions run on the node's own executor between callbacks,
+    and it overrides the hooks below (``_configure`` ...). ``main_of`` then spins it until it is
+    finalized. Without it ``self.lifecycle`` is None and nothing of this is on any path.
     """
 
     QOS_AUDIT_PERIOD = 5.0
@@ -124,6 +133,9 @@ class Lgr2Node(Node):
             if not self.has_parameter(key):
                 self.declare_parameter(key, value, descriptor(key, value, info.get(key)))
         self._serve_parameters()
+        self.lifecycle: Lifecycle | None = None
+        if self.has_parameter("lifecycle") and self.param("lifecycle"):
+            self.lifecycle = Lifecycle(self, self._param_host)
         self._status_pub = self.create_publisher(
             convert.DiagnosticArray, names.STATUS, for_topic(names.STATUS)
         )
@@ -171,6 +183,9 @@ class Lgr2Node(Node):
                 self._param_thread.join(timeout=1.0)
             host.destroy_node()
             self._param_host = None
+        if getattr(self, "lifecycle", None) is not None:
+            self.lifecycle.destroy()
+            self.lifecycle = None
         super().destroy_node()
 
     def create_subscription(self, *args: Any, **kw: Any) -> Subscription:
@@ -210,6 +225,32 @@ class Lgr2Node(Node):
                         level=1,
                     )
 
+    # -- lifecycle hooks (managed nodes; run on the node's executor thread) ---------------------
+    def _configure(self) -> None:
+        """unconfigured -> inactive: build what the node runs on; raise ValueError (or RuntimeError,
+        OSError) with the reason to refuse (the node stays unconfigured)."""
+
+    def _activate(self) -> None:
+        """inactive -> active: start commanding or ticking."""
+
+    def _deactivate(self) -> None:
+        """active -> inactive: stop commanding or ticking."""
+
+    def _cleanup(self) -> None:
+        """inactive -> unconfigured: drop what ``_configure`` built."""
+
+    def _shutdown(self, label: str) -> None:
+        """``label`` (the state it leaves) -> finalized: the node stops and releases everything."""
+        if label == "active":
+            self._deactivate()
+        if label in ("active", "inactive"):
+            self._cleanup()
+
+    def _fault(self) -> None:
+        """A hook failed unexpectedly: nothing may command or tick; back to unconfigured."""
+        self._deactivate()
+        self._cleanup()
+
     # -- /diagnostics ------------------------------------------------------------------------
     def start_ticking(self) -> None:
         """This node has a loop: report its ``loop`` part (0 ticks so far)."""
@@ -235,7 +276,13 @@ class Lgr2Node(Node):
         ticks = self.tick_total()
         if ticks is not None:
             hz = self._tick_rate.rate(ticks, now)
-            parts.append(diag.loop_part(name, hz, ticks, period, self.loop_values()))
+            values = self.loop_values()
+            if self.lifecycle is not None:
+                values["lifecycle"] = self.lifecycle.state
+            part = diag.loop_part(name, hz, ticks, period, values)
+            if part.level == data.STALE and values.get("lifecycle", "active") != "active":
+                part = replace(part, level=data.OK, message=f"{values['lifecycle']}: not ticking (lifecycle)")
+            parts.append(part)
         parts.append(diag.input_part(name, self._rejection, now, self.REJECTION_WARN_S))
         parts.append(diag.contract_part(name, len(self._subscribed), self.contract_problems()))
         return parts
@@ -330,6 +377,9 @@ def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
+        managed = node.lifecycle if isinstance(node, Lgr2Node) else None
+        if managed is not None:  # its transitions run as tasks on this executor from the first request
+            rclpy.get_global_executor().add_node(node)
         if isinstance(node, Lgr2Node):
             node.serve()
         # The start-up heap (imports, models) lives as long as the process: keeping it out of
@@ -337,7 +387,10 @@ def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         gc.freeze()
         if isinstance(node, Lgr2Node) and node.has_parameter("rt_priority"):
             node.use_realtime_priority(int(node.param("rt_priority")))
-        rclpy.spin(node)
+        if managed is None:
+            rclpy.spin(node)
+        else:
+            rclpy.spin_until_future_complete(node, managed.finalized)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, RuntimeError) as e:

@@ -5,19 +5,26 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PointStamped, PoseStamped
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
 from lgr2_msgs_py import convert, data, names
-from lgr2_msgs_py.qos import for_topic
+from lgr2_msgs_py.qos import for_tf_listener, for_topic
 from lgr2_ros.graph.state import Snapshot, TickAssembler, required_inputs
+from lgr2_ros.graph.tf_tree import FramePoses, Transform
 from lgr2_ros.nodes._common import Lgr2Node
 from lgr2_ros.world.maze_layout import MazeLayout
 
 
 class StateInputs:
-    """Per-tick snapshots of the task's state topics; ``poses`` picks ground truth or perception."""
+    """Per-tick snapshots of the task's state topics; ``poses`` picks ground truth or perception.
+
+    ``pose_source`` picks the gripper's pose: ``topic`` (/lgr2/ee_pose) or ``tf`` (world ->
+    ``tool_frame`` composed from /tf_static and /tf, at the stamp of each tool transform).
+    """
 
     def __init__(
         self,
@@ -26,9 +33,13 @@ class StateInputs:
         poses: str,
         on_tick: Callable[[Snapshot], None],
         on_layout: Callable[[MazeLayout], None] | None = None,
+        pose_source: str = "topic",
+        tool_frame: str = names.TOOL_FRAME,
     ) -> None:
         if poses not in ("ground_truth", "perceived"):
             raise ValueError(f"poses must be ground_truth or perceived, got {poses!r}")
+        if pose_source not in ("topic", "tf"):
+            raise ValueError(f"pose_source must be topic or tf, got {pose_source!r}")
         need = required_inputs(task)
         latest = tuple(n for n in ("object", "bin") if n in need) if poses == "perceived" else ()
         synced = tuple(n for n in need if n not in latest)
@@ -37,7 +48,12 @@ class StateInputs:
         obj_topic = names.PERCEIVED_OBJECT_POSE if poses == "perceived" else names.OBJECT_POSE
         bin_topic = names.PERCEIVED_BIN_POSE if poses == "perceived" else names.BIN_POSE
         sub = node.create_subscription
-        sub(PoseStamped, names.EE_POSE, lambda m: self._pose("ee", m), for_topic(names.EE_POSE))
+        if pose_source == "tf":
+            self.tool = FramePoses(names.WORLD_FRAME, tool_frame)
+            for topic in (names.TF_STATIC, names.TF):
+                sub(TFMessage, topic, self._tf, for_tf_listener(topic))
+        else:
+            sub(PoseStamped, names.EE_POSE, lambda m: self._pose("ee", m), for_topic(names.EE_POSE))
         if "fingers" in need:
             sub(JointState, names.GRIPPER_STATE, self._fingers, for_topic(names.GRIPPER_STATE))
         if "object" in need:
@@ -46,6 +62,8 @@ class StateInputs:
             sub(PoseStamped, bin_topic, lambda m: self._pose("bin", m), for_topic(names.BIN_POSE))
         if task == "maze":
             sub(String, names.MAZE_LAYOUT, self._layout, for_topic(names.MAZE_LAYOUT))
+        if "joints" in need:  # the kitchen: joint space
+            self._kitchen_inputs()
         self.bad_inputs = 0
         node.start_ticking()  # a node with state inputs has a loop: its ``loop`` part shows from the start
 
@@ -60,6 +78,16 @@ class StateInputs:
         value = (p.position, p.orientation) if name == "object" else p.position
         self._emit(name, p.stamp_ns, value)
 
+    def _tf(self, msg: TFMessage) -> None:
+        try:
+            joined = self.tool.add([Transform(**f) for f in convert.tf_from_msg(msg)])
+        except ValueError as e:
+            self.bad_inputs += 1
+            self.node.status("bad_input", f"TF: {e}", level=1)
+            return
+        for pose in joined:
+            self._emit("ee", pose.stamp_ns, pose.translation)
+
     def _fingers(self, msg: JointState) -> None:
         try:
             g = convert.gripper_state_from_msg(msg)
@@ -68,6 +96,33 @@ class StateInputs:
             self.node.status("bad_input", str(e), level=1)
             return
         self._emit("fingers", g.stamp_ns, g.fingers)
+
+    def _kitchen_inputs(self) -> None:
+        sub = self.node.create_subscription
+        for name, topic, labels in (
+            ("joints", names.JOINT_STATES, names.KITCHEN_ARM_JOINTS),
+            ("devices", names.KITCHEN_DEVICES, names.KITCHEN_DEVICE_JOINTS),
+        ):
+            sub(JointState, topic, lambda m, n=name, j=labels: self._joints(n, j, m), for_topic(topic))
+        sub(PointStamped, names.EE_TARGET, self._ee_target, for_topic(names.EE_TARGET))
+        sub(Odometry, names.KITCHEN_KETTLE, self._kettle, for_topic(names.KITCHEN_KETTLE))
+
+    def _joints(self, name: str, labels: tuple[str, ...], msg: JointState) -> None:
+        try:
+            j = convert.joints_from_msg(msg, labels, check=False)  # NaN: the core's guard reacts
+        except ValueError as e:
+            self.bad_inputs += 1
+            self.node.status("bad_input", f"{name}: {e}", level=1)
+            return
+        self._emit(name, j.stamp_ns, (j.position, j.velocity))
+
+    def _ee_target(self, msg: PointStamped) -> None:
+        p = msg.point
+        self._emit("ee_target", convert.stamp_ns(msg.header.stamp), (p.x, p.y, p.z))
+
+    def _kettle(self, msg: Odometry) -> None:
+        b = convert.body_from_msg(msg, check=False)
+        self._emit("kettle", b.stamp_ns, (b.position, b.orientation, b.linear, b.angular))
 
     def _layout(self, msg: String) -> None:
         try:

@@ -10,6 +10,9 @@ controller under SCHED_FIFO ``--rt-priority`` (how an arm driver and a control l
 headline latency is that run's, the ``*_normal_sched`` keys the other). Last, the Gymnasium
 adapter's env steps per second through a lockstep bridge against the same task in-process.
 
+With ``--lifecycle`` sim_bridge and controller run as managed nodes (``lifecycle:=true``),
+driven to active before each measurement: what the state machine costs a tick.
+
 The floor under the graph is measured in the same run: a bare rclpy PoseStamped ping-pong
 between this process and an echo process (``pingpong_ms_p50`` / ``_p99``, round trip, normal
 scheduling, at the control rate), and the graph's figures as multiples of it (``*_over_pingpong``).
@@ -39,6 +42,7 @@ from lgr2_msgs_py.qos import for_topic
 from lgr2_ros.argtypes import at_least
 from lgr2_ros.graph.defaults import GraphChoices, graph_params
 from lgr2_ros.graph.supervisor import Graph
+from lgr2_ros.nodes.lifecycle import Driver
 from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.world import workspace as ws
 
@@ -57,13 +61,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=20,
         help="SCHED_FIFO priority of sim_bridge and controller in the realtime run (0: off)",
     )
+    parser.add_argument(
+        "--lifecycle",
+        action="store_true",
+        help="sim_bridge and controller as managed (lifecycle) nodes, activated before measuring",
+    )
 
 
 def _measure(
-    mode: str, seconds: float, task: str, log_dir: Path, rt_priority: int = 0
+    mode: str, seconds: float, task: str, log_dir: Path, rt_priority: int = 0, lifecycle: bool = False
 ) -> list[dict[str, str]]:
     graph = Graph(log_dir / f"{mode}_{rt_priority}")
-    nodes = graph_params(GraphChoices(task=task, mode=mode, rt_priority=rt_priority))
+    nodes = graph_params(GraphChoices(task=task, mode=mode, rt_priority=rt_priority, lifecycle=lifecycle))
     nodes["sim_bridge"]["stats_period"] = 1.0
     for node, params in nodes.items():
         graph.start(node, params)
@@ -84,6 +93,8 @@ def _measure(
     spin = threading.Thread(target=ex.spin, daemon=True)
     spin.start()
     try:
+        if lifecycle:
+            Driver(node, 60.0).activate([n for n in ("sim_bridge", "controller") if n in nodes])
         deadline = time.monotonic() + 60
         while not (
             {"language", "planner"}
@@ -242,10 +253,10 @@ def run(args: argparse.Namespace) -> int:
     rclpy.init()
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            lock = _measure("lockstep", args.seconds, args.task, Path(tmp))
-            real = _measure("realtime", args.seconds, args.task, Path(tmp))
+            lock = _measure("lockstep", args.seconds, args.task, Path(tmp), lifecycle=args.lifecycle)
+            real = _measure("realtime", args.seconds, args.task, Path(tmp), lifecycle=args.lifecycle)
             real_rt = (
-                _measure("realtime", args.seconds, args.task, Path(tmp), args.rt_priority)
+                _measure("realtime", args.seconds, args.task, Path(tmp), args.rt_priority, args.lifecycle)
                 if args.rt_priority > 0
                 else []
             )
@@ -279,6 +290,7 @@ def run(args: argparse.Namespace) -> int:
     }
     out = {
         "task": args.task,
+        "lifecycle": args.lifecycle,
         "lockstep_ticks_per_s": round(tps, 1),
         "lockstep_realtime_factor": round(tps * ws.CONTROL_DT, 2),
         "lockstep_windows": len(rates),

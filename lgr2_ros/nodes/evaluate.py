@@ -12,12 +12,23 @@ parameter: "expert" or a folder, with its algorithm and the SHA-256 of its metad
 as does the bag's metadata (custom data ``lgr2_policy``). Reward parameters made for another
 task are refused (a ``bad_input`` status) and the episode that asked for them counts as
 rejected.
+
+A node's death (``fault_log``: the supervisor's one JSON line per death, restart and respawn;
+``lgr2 bringup`` writes them to this node's stdin) ends the episode in progress as faulted: the
+bridge is paused (unless it is the one that died: a respawned bridge starts paused), a
+``fault`` status names the node, the episode and its last tick, the episode's ``episode_end``
+and its result carry ``fault``, and the next episode starts once every dead node is back
+(respawned and heard on /diagnostics). The summary lists the deaths (``faults``) and leaves
+faulted episodes out of its counts and means (``faulted`` counts them).
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
 import signal
+import stat
 import sys
 import threading
 import time
@@ -35,17 +46,29 @@ from std_msgs.msg import String
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_recorder, profile
-from lgr2_ros.bagio.metrics import EpisodeData, episode_metrics, round_episode, summarize
+from lgr2_ros.bagio.metrics import (
+    JERK_KEY,
+    EpisodeData,
+    episode_metrics,
+    fault_from_values,
+    round_episode,
+    summarize,
+)
 from lgr2_ros.bagio.recorder import BagRecorder
 from lgr2_ros.graph.episodes import instruction_for, max_ticks
-from lgr2_ros.graph.state import required_inputs
+from lgr2_ros.graph.state import KITCHEN_GOAL_INDEX, required_inputs
 from lgr2_ros.nodes._common import Lgr2Node
 from lgr2_ros.nodes._sim_client import SimClient, StopRequestedError
 from lgr2_ros.rl.core.records import dumps, policy_identity
 from lgr2_ros.rl.core.reward_task import check_reward_task
+from lgr2_ros.world.tasks import spec as task_spec
 
 # After pausing the bridge, how long to let messages already sent arrive before scoring.
 SETTLE_S = 0.1
+
+
+class NodeFaultError(Exception):
+    """A node of the graph died: the episode in progress ends as faulted."""
 
 
 class Evaluate(Lgr2Node):
@@ -61,11 +84,23 @@ class Evaluate(Lgr2Node):
         self._window_start = 0
         self._done_stamp: int | None = None
         self._max_ticks = 0
-        self._needs_object = "object" in required_inputs(self.task) and self.task not in ("maze", "reach")
+        self.spec = task_spec(self.task)
+        # the per-tick topic of the achieved goal: the block's pose, the kitchen's device joints,
+        # or none (maze, reach: the gripper's own position)
+        block = "object" in required_inputs(self.task) and self.task not in ("maze", "reach")
+        self._achieved_topic = (
+            names.KITCHEN_DEVICES if self.task == "kitchen" else names.OBJECT_POSE if block else None
+        )
+        self._needs_object = self._achieved_topic is not None
         self._ee: dict[int, np.ndarray] = {}
         self._object: dict[int, np.ndarray] = {}
         self._ticks: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._refused: dict[str, str] = {}  # instruction -> why its reward params were refused
+        self._faults: list[dict] = []  # every death the supervisor reported, in order
+        self._unhandled: list[dict] = []  # deaths the episode driver has not answered yet
+        self._down: dict[str, float] = {}  # dead node -> monotonic time of its respawn (inf: not yet)
+        self._heard: dict[str, float] = {}  # node -> its last /diagnostics (while a node is down)
+        self._current: int | None = None  # the episode being run, from its reset to its end
         bag = self.param("bag")
         self.bag = BagRecorder(bag) if bag else None
         self._subs: dict[str, object] = {}
@@ -96,12 +131,19 @@ class Evaluate(Lgr2Node):
                 self._wake.notify_all()
             elif spec.name == names.REWARD_PARAMS:
                 self._check_params(deserialize_message(raw, String).data)
+            elif spec.name == names.DIAGNOSTICS and self._down:
+                now = time.monotonic()
+                for st in deserialize_message(raw, DiagnosticArray).status:
+                    self._heard[st.hardware_id] = now
+                self._wake.notify_all()
             elif self._episode is not None and spec.name in (names.EE_POSE, names.OBJECT_POSE):
                 p = convert.pose_from_msg(deserialize_message(raw, PoseStamped), check=False)
                 if p.stamp_ns >= self._window_start:
                     halves = self._ee if spec.name == names.EE_POSE else self._object
                     halves[p.stamp_ns] = p.position
                     self._on_half(p.stamp_ns)
+            elif self._episode is not None and spec.name == self._achieved_topic == names.KITCHEN_DEVICES:
+                self._on_devices(deserialize_message(raw, JointState))
             elif self._episode is not None and spec.name == names.GRIPPER_CMD:
                 m = deserialize_message(raw, JointState)
                 s = convert.stamp_ns(m.header.stamp)
@@ -126,6 +168,16 @@ class Evaluate(Lgr2Node):
             self.status("bad_input", f"reward params: {e}", level=1, instruction=instruction)
             self._wake.notify_all()
 
+    def _on_devices(self, m: JointState) -> None:
+        """The kitchen's achieved goal of a tick: its goal joints' readings (under the lock)."""
+        try:
+            j = convert.joints_from_msg(m, names.KITCHEN_DEVICE_JOINTS, check=False)
+        except ValueError:
+            return  # the planner and controller report a malformed state
+        if j.stamp_ns >= self._window_start:
+            self._object[j.stamp_ns] = j.position[KITCHEN_GOAL_INDEX]
+            self._on_half(j.stamp_ns)
+
     def _on_half(self, stamp: int) -> None:
         """A tick is complete when all its poses are in, in whatever order DDS delivered them.
 
@@ -140,20 +192,108 @@ class Evaluate(Lgr2Node):
         ee = self._ee[stamp]
         achieved = self._object[stamp] if self._needs_object else ee
         self._ticks[stamp] = (ee, achieved)
-        if float(np.linalg.norm(achieved - ep.goal)) <= ep.tolerance:
+        if float(ep.error(achieved)) <= ep.tolerance:
             self._done_stamp = stamp if self._done_stamp is None else min(self._done_stamp, stamp)
         elif self._done_stamp is None and len(self._ticks) >= self._max_ticks:
             self._done_stamp = max(self._ticks)
         if self._done_stamp is not None:
             self._wake.notify_all()
 
+    # -- node deaths (the fault log's thread) -------------------------------------------------
+    def follow_faults(self) -> None:
+        """Read ``fault_log`` on a thread of its own, each line as it is written (no-op if empty)."""
+        path = self.param("fault_log")
+        if not path:
+            return
+        try:
+            log = open(path, encoding="utf-8")  # noqa: SIM115 - the reading thread closes it
+        except OSError as e:
+            raise ValueError(f"fault_log {path}: {e.strerror}") from None
+        threading.Thread(target=self._follow, args=(log,), name="fault_log", daemon=True).start()
+
+    def _follow(self, log) -> None:
+        pipe = stat.S_ISFIFO(os.fstat(log.fileno()).st_mode)
+        part = ""
+        with log:
+            while True:
+                line = log.readline()
+                if not line:
+                    if pipe:  # the supervisor closed it
+                        return
+                    time.sleep(0.05)  # a file: wait for the next line
+                    continue
+                part += line
+                if part.endswith("\n"):
+                    self._on_fault_record(part)
+                    part = ""
+
+    def _on_fault_record(self, text: str) -> None:
+        """A node died (charged to the episode being run), was stopped to restart with one that
+        died, or was started again."""
+        try:
+            rec = json.loads(text)
+            event, node = rec["event"], str(rec["node"])
+            if event not in ("died", "restarted", "respawned"):
+                raise ValueError(f"unknown event {event!r}")
+            numbers = {k: int(rec[k]) for k in (("returncode", "time_ns") if event == "died" else ())}
+        except (ValueError, KeyError, TypeError) as e:
+            self.status("bad_input", f"fault log: {e}", level=1)
+            return
+        with self._lock:
+            self._wake.notify_all()
+            if event == "respawned":
+                if node in self._down:
+                    self._down[node] = time.monotonic()
+                return
+            if event == "restarted":  # stopped along with a dead node: down, but no fault
+                self._down[node] = math.inf
+                return
+            episode = self._current
+            values = {
+                "node": node,
+                "reason": str(rec.get("reason", "")),
+                **numbers,
+                "episode": "" if episode is None else episode,
+                "stamp_ns": max(self._ee, default="") if self._episode is not None else "",
+            }
+            fault = fault_from_values({k: str(v) for k, v in values.items()})
+            self._faults.append(fault)
+            self._unhandled.append(fault)
+            self._down[node] = math.inf
+        if not self.stop.is_set():  # a crash loop's last death comes with the SIGINT
+            during = "between episodes" if episode is None else f"during episode {episode}"
+            self.status("fault", f"{node} {fault['reason']} {during}", level=2, **values)
+
+    def recover(self) -> None:
+        """Until every node that died is back: started again and heard on /diagnostics since."""
+        with self._lock:
+            self._unhandled.clear()  # what died by now is answered by this wait
+            nodes = sorted(self._down)
+        if not nodes:
+            return
+        t0 = time.monotonic()
+
+        def back() -> bool:
+            return all(self._heard.get(n, -math.inf) > since for n, since in self._down.items())
+
+        what = f"{', '.join(nodes)} to be respawned and report on {names.DIAGNOSTICS}"
+        self._wait(back, float(self.param("graph_timeout")), what, faults=False)
+        with self._lock:
+            nodes = sorted(self._down)
+            self._down, self._heard, self._unhandled = {}, {}, []
+        self.status(
+            "recovered", f"{', '.join(nodes)} back after {time.monotonic() - t0:.1f} s", nodes=",".join(nodes)
+        )
+
     # -- episode driver (main thread) ---------------------------------------------------------
-    def _wait(self, pred, timeout: float, what: str):
+    def _wait(self, pred, timeout: float, what: str, faults: bool = True):
         deadline = time.monotonic() + timeout
         with self._lock:
             while True:
                 if self.stop.is_set():
                     raise StopRequestedError
+                if faults and self._unhandled:
+                    raise NodeFaultError
                 got = pred()
                 if got:
                     return got
@@ -172,7 +312,7 @@ class Evaluate(Lgr2Node):
         """
         metric_topics = [names.EE_POSE, names.GRIPPER_CMD]  # status: our own events suffice
         if self._needs_object:
-            metric_topics.append(names.OBJECT_POSE)
+            metric_topics.append(self._achieved_topic)
         deadline = time.monotonic() + timeout
         while True:
             listeners = {i.node_name for i in self.get_subscriptions_info_by_topic(names.INSTRUCTION)}
@@ -193,9 +333,59 @@ class Evaluate(Lgr2Node):
             time.sleep(0.02)
 
     def run_episode(self, index: int) -> dict:
+        """Episode ``index``; a node's death during it ends it as faulted once the graph is whole."""
+        self.recover()  # a node that died between episodes is back first
+        with self._lock:
+            self._current = index
+        info: dict = {}
+        try:
+            return self._run_episode(index, info)
+        except (NodeFaultError, TimeoutError):
+            with self._lock:
+                faulted = bool(self._unhandled)
+            if not faulted:  # a timeout of its own: the evaluation fails
+                raise
+            return self._faulted(index, info)
+        finally:
+            with self._lock:
+                self._current = None
+
+    def _faulted(self, index: int, info: dict) -> dict:
+        with self._lock:
+            dead = sorted({f["node"] for f in self._unhandled})
+            self._episode = None
+            ticks, last = len(self._ticks), max(self._ticks, default=None)
+        if "sim_bridge" not in dead:  # hold the arm still until the graph is whole again
+            self.sim.pause(True)
+        nodes = ",".join(dead)
+        if "start" in info:
+            self.status(
+                "episode_end",
+                f"episode {index}: faulted ({nodes} died)",
+                episode=index,
+                start_ns=info["start"],
+                end_ns=info["start"] if last is None else last,
+                success=False,
+                fault=nodes,
+            )
+        self.recover()
+        return {
+            "episode": index,
+            "seed": info.get("seed"),
+            "success": False,
+            "ticks": ticks,
+            "fault": nodes,
+            "time_to_success_s": None,
+            "path_length_m": None,
+            JERK_KEY: None,
+        }
+
+    def _run_episode(self, index: int, info: dict) -> dict:
+        """The episode itself; ``info`` gets its seed and start stamp as they become known."""
         self.sim.pause(True)
         self.sim.set_parameters({"seed": int(self.param("seed")) + index})
         ep = self.sim.reset()
+        info["seed"] = ep["seed"]
         text = instruction_for(self.task, ep)
         with self._lock:
             seen = len(self._statuses)
@@ -227,7 +417,9 @@ class Evaluate(Lgr2Node):
         goal = np.array([float(v) for v in ack.values["goal"].split(",")])
         start = int(ep["stamp_ns"])
         with self._lock:
-            self._episode = EpisodeData(goal=goal, tolerance=float(ack.values["tolerance"]))
+            self._episode = EpisodeData(
+                goal=goal, tolerance=float(ack.values["tolerance"]), groups=self.spec.groups
+            )
             self._window_start, self._done_stamp = start, None
             self._max_ticks = int(self.param("max_ticks")) or max_ticks(self.task)
             self._ee, self._object, self._ticks = {}, {}, {}
@@ -242,13 +434,19 @@ class Evaluate(Lgr2Node):
             goal=ack.values["goal"],  # what the live metrics use, so the bag report needs no
             tolerance=ack.values["tolerance"],  # other topic to have arrived first
         )
+        info["start"] = start
         self.sim.pause(False)
+        faulted = False
         try:
             self._wait(
                 lambda: self._done_stamp is not None, float(self.param("episode_timeout")), "the episode"
             )
+        except NodeFaultError:
+            faulted = True  # _faulted pauses, if the bridge is alive to hear it
+            raise
         finally:
-            self.sim.pause(True)
+            if not faulted:
+                self.sim.pause(True)
         time.sleep(SETTLE_S)  # halves of ticks already in flight still land (and may end it earlier)
         with self._lock:
             epd, end = self._episode, self._done_stamp
@@ -256,7 +454,8 @@ class Evaluate(Lgr2Node):
                 epd.add_tick(stamp, *self._ticks[stamp])
             self._episode = None
         epd.keep_commands_before(end)  # the same window the bag report uses
-        m = {"episode": index, "seed": ep["seed"], **episode_metrics(epd)}
+        metrics = episode_metrics(epd, self.spec.control_dt, self.spec.action_scale)
+        m = {"episode": index, "seed": ep["seed"], **metrics}
         self.status(
             "episode_end",
             f"episode {index}: {'success' if m['success'] else 'failure'}",
@@ -272,6 +471,7 @@ class Evaluate(Lgr2Node):
             "task": self.task,
             **self.policy,
             **summarize(self.results),
+            "faults": list(self._faults),
             "bag": self.param("bag") or None,
             "episode_results": [round_episode(r) for r in self.results],
         }
@@ -298,6 +498,7 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         n = int(node.param("episodes"))
+        node.follow_faults()
         if n > 0:
             node.wait_for_graph(float(node.param("graph_timeout")))
         for i in range(n):
@@ -308,9 +509,9 @@ def main(args: list[str] | None = None) -> int:
         print(f"evaluate: {e}", file=sys.stderr)
         code = 1
     finally:
+        time.sleep(0.1)  # messages in flight land in the bag, a death told with the SIGINT in the summary
         summary = node.summary()
         summary["interrupted"] = code == 130
-        time.sleep(0.1)
         node.close()
         path = node.param("summary") or (
             str(Path(node.param("bag")) / "summary.json") if node.param("bag") else ""

@@ -29,6 +29,7 @@ from lgr2_ros.nodes._common import Lgr2Node
 from lgr2_ros.nodes._sim_client import SimClient
 from lgr2_ros.nodes._state_inputs import StateInputs
 from lgr2_ros.world.maze_layout import MazeLayout
+from lgr2_ros.world.tasks import spec as task_spec
 
 
 class _AdapterNode(Lgr2Node):
@@ -112,7 +113,8 @@ class RosGraphEnv(gym.Env):
         return obs, {"is_success": self._success(obs), "episode": ep}
 
     def _success(self, obs: dict[str, np.ndarray]) -> float:
-        return float(np.linalg.norm(obs["achieved_goal"] - self.goal) <= self.distance_threshold)
+        error = task_spec(self.task).goal_error(obs["achieved_goal"], self.goal)  # per sub-task: kitchen
+        return float(error <= self.distance_threshold)
 
     def step(self, action):
         a = np.asarray(action, dtype=float).reshape(-1)

@@ -98,8 +98,9 @@ class Language(Lgr2Node):
             self._outcome("accepted")
             self.params_pub.publish(convert.string_msg(params.to_json()))
             goal = params.goal if params.goal_source == "instruction" else None
-            if goal is not None:
-                self.goal_pub.publish(convert.point_to_msg(data.Point(self.now_ns(), goal)))
+            if goal is not None:  # the kitchen's g* is joint values, labelled by its frame
+                frame = names.KITCHEN_GOAL_FRAME if self.task == "kitchen" else names.WORLD_FRAME
+                self.goal_pub.publish(convert.point_to_msg(data.Point(self.now_ns(), goal, frame)))
             notes = "; ".join(params.warnings)
             self.status(
                 "accepted",

@@ -1,22 +1,35 @@
 """perception: RealSense-style colour + aligned depth + camera_info -> block and bin poses.
 
-The extrinsics (optical frame in the world) come from the ``extrinsics`` parameter
-[x, y, z, qx, qy, qz, qw] or, when it is empty, from the latched /lgr2/camera_pose (the
-sim bridge publishes it; a hand-eye calibration node can too). Perceived poses carry the
-image stamp. With ``measure_error`` the node compares each detection with the ground truth
-of the same stamp (sim only) and reports the running median error on /lgr2/status.
+The extrinsics (the camera's pose in the world) come from ``extrinsics_source``: ``tf``
+(the default: world -> the colour image's frame_id from /tf_static and /tf, as the sim bridge,
+a robot_state_publisher or a hand-eye calibration broadcasts them; until the tree has it, the
+latched /lgr2/camera_pose, then the ``extrinsics`` parameter), ``topic`` (/lgr2/camera_pose,
+until it came the parameter) or ``param`` (the ``extrinsics`` parameter [x, y, z, qx, qy, qz,
+qw] only). Each change of the source in use is reported (``extrinsics`` on /lgr2/status).
+Perceived poses carry the image stamp. With ``measure_error`` the node compares each detection
+with the ground truth of the same stamp (sim only) and reports the running median error on
+/lgr2/status. With ``filter: kalman`` the block's pose is the tracker's (perception.tracker)
+at every state tick instead of the raw detection (docs/perception.md).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
-from sensor_msgs.msg import CameraInfo, Image
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
 from lgr2_msgs_py import convert, data, names
-from lgr2_msgs_py.qos import for_publisher, for_topic
+from lgr2_msgs_py.qos import for_publisher, for_tf_listener, for_topic
+from lgr2_ros.graph.state import TickAssembler
+from lgr2_ros.graph.tf_tree import CameraExtrinsics, Transform
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.perception import PerceptionCore
+from lgr2_ros.perception.tracker import BlockTracker
+
+FILTERS = ("none", "kalman")
+UNKNOWN_ROTATION_VARIANCE = 1e6  # rad^2 on the covariance's rotation diagonal: not estimated
 
 
 class Perception(Lgr2Node):
@@ -24,11 +37,13 @@ class Perception(Lgr2Node):
         super().__init__("perception")
         ext = list(self.param("extrinsics"))
         if len(ext) == 7:
-            self.camera_pose: tuple[np.ndarray, np.ndarray] | None = (np.array(ext[:3]), np.array(ext[3:]))
+            fixed: Transform | None = Transform(names.WORLD_FRAME, names.OPTICAL_FRAME, ext[:3], ext[3:])
         elif len(ext) <= 1:
-            self.camera_pose = None
+            fixed = None
         else:
             raise ValueError(f"extrinsics must be [x, y, z, qx, qy, qz, qw], got {ext}")
+        self.extrinsics = CameraExtrinsics(self.param("extrinsics_source"), fixed)
+        self._extrinsics_from: str | None = None
         self.core = PerceptionCore(min_pixels=int(self.param("min_pixels")))
         self._color: data.Image | None = None
         self._depth: data.Image | None = None
@@ -40,7 +55,10 @@ class Perception(Lgr2Node):
         sub(Image, names.COLOR_IMAGE, lambda m: self._image("color", m), for_topic(names.COLOR_IMAGE))
         sub(Image, names.DEPTH_IMAGE, lambda m: self._image("depth", m), for_topic(names.DEPTH_IMAGE))
         sub(CameraInfo, names.CAMERA_INFO, self._info, for_topic(names.CAMERA_INFO))
-        if self.camera_pose is None:
+        if "tf" in self.extrinsics.order:
+            for topic in (names.TF_STATIC, names.TF):
+                sub(TFMessage, topic, self._tf, for_tf_listener(topic))
+        if "topic" in self.extrinsics.order:
             sub(PoseStamped, names.CAMERA_POSE, self._extrinsics, for_topic(names.CAMERA_POSE))
         if self.param("measure_error"):
             sub(
@@ -59,11 +77,24 @@ class Perception(Lgr2Node):
             "bin": self.create_publisher(
                 PoseStamped, names.PERCEIVED_BIN_POSE, for_publisher(names.PERCEIVED_BIN_POSE)
             ),
+            "detection": self.create_publisher(
+                PoseStamped, names.PERCEIVED_OBJECT_DETECTION, for_publisher(names.PERCEIVED_OBJECT_DETECTION)
+            ),
         }
+        self._start_filter(sub)
+
+    def _tf(self, msg: TFMessage) -> None:
+        try:
+            self.extrinsics.add_tf([Transform(**f) for f in convert.tf_from_msg(msg)])
+        except ValueError as e:
+            self.status("bad_input", f"TF: {e}", level=1)
 
     def _extrinsics(self, msg: PoseStamped) -> None:
-        p = convert.pose_from_msg(msg)
-        self.camera_pose = (p.position, p.orientation)
+        try:
+            p = convert.pose_from_msg(msg)
+            self.extrinsics.set_topic(p.position, p.orientation)
+        except ValueError as e:
+            self.status("bad_input", f"{names.CAMERA_POSE}: {e}", level=1)
 
     def _info(self, msg: CameraInfo) -> None:
         try:
@@ -89,16 +120,23 @@ class Perception(Lgr2Node):
         else:
             self._depth = img
         c, d = self._color, self._depth
-        if c is None or d is None or c.stamp_ns != d.stamp_ns or self._k is None or self.camera_pose is None:
+        if c is None or d is None or c.stamp_ns != d.stamp_ns or self._k is None:
             return
+        used = self.extrinsics.pose(c.frame_id or names.OPTICAL_FRAME)
+        if used is None:
+            return
+        source, camera = used
+        if source != self._extrinsics_from:
+            self._extrinsics_from = source
+            self.status("extrinsics", f"camera pose of {camera.child!r} from {source}", source=source)
         self._color = self._depth = None
         try:
-            found = self.core.detect(c.pixels, d.pixels, self._k, *self.camera_pose)
+            found = self.core.detect(c.pixels, d.pixels, self._k, camera.translation, camera.rotation)
         except ValueError as e:
             self.status("bad_input", str(e), level=1)
             return
         for name, det in found.items():
-            self.pubs[name].publish(convert.pose_to_msg(data.Pose(c.stamp_ns, det.position)))
+            self._publish_detection(name, c.stamp_ns, det.position)
             truth = self._truth[name].get(c.stamp_ns)
             if truth is not None:
                 self._errors[name].append(float(np.linalg.norm(det.position - truth)))
@@ -111,6 +149,82 @@ class Perception(Lgr2Node):
                 frames=self._frames,
                 **med,
             )
+
+    # -- the block tracker (filter: kalman) -------------------------------------------------------
+    def _start_filter(self, sub) -> None:
+        """With ``filter: kalman`` the block's pose on PERCEIVED_OBJECT_POSE is the tracker's, at
+        every state tick (forecast ``filter_lead`` s ahead: a consumer answers the next tick
+        with it), with its covariance on PERCEIVED_OBJECT_POSE_COV; raw detections always go to
+        PERCEIVED_OBJECT_DETECTION."""
+        self.filter = str(self.param("filter"))
+        if self.filter not in FILTERS:
+            raise ValueError(f"filter must be one of {', '.join(FILTERS)}, got {self.filter!r}")
+        self.lead_s = float(self.param("filter_lead"))
+        self.tracker: BlockTracker | None = None
+        if self.filter != "kalman":
+            return
+        self.tracker = BlockTracker()
+        self._tick_inputs = TickAssembler(("ee", "fingers"))
+        self.pubs["cov"] = self.create_publisher(
+            PoseWithCovarianceStamped,
+            names.PERCEIVED_OBJECT_POSE_COV,
+            for_publisher(names.PERCEIVED_OBJECT_POSE_COV),
+        )
+        sub(PoseStamped, names.EE_POSE, self._ee, for_topic(names.EE_POSE))
+        sub(JointState, names.GRIPPER_STATE, self._fingers, for_topic(names.GRIPPER_STATE))
+        sub(String, names.EPISODE, self._episode, for_topic(names.EPISODE))
+
+    def _publish_detection(self, name: str, stamp_ns: int, position: np.ndarray) -> None:
+        msg = convert.pose_to_msg(data.Pose(stamp_ns, position))
+        if name == "object":
+            self.pubs["detection"].publish(msg)
+        if name != "object" or self.tracker is None:
+            self.pubs[name].publish(msg)
+            return
+        self.tracker.measure(stamp_ns, position)
+        self._publish_estimate()
+
+    def _ee(self, msg: PoseStamped) -> None:
+        try:
+            p = convert.pose_from_msg(msg)
+        except ValueError as e:
+            self.status("bad_input", f"{names.EE_POSE}: {e}", level=1)
+            return
+        self._tick("ee", p.stamp_ns, p.position)
+
+    def _fingers(self, msg: JointState) -> None:
+        try:
+            g = convert.gripper_state_from_msg(msg)
+        except ValueError as e:
+            self.status("bad_input", str(e), level=1)
+            return
+        self._tick("fingers", g.stamp_ns, g.fingers)
+
+    def _tick(self, name: str, stamp_ns: int, value: np.ndarray) -> None:
+        snap = self._tick_inputs.add(name, stamp_ns, value)
+        if snap is not None and self.tracker is not None and snap.fingers is not None:
+            self.tracker.tick(snap.stamp_ns, snap.ee, snap.fingers)
+            self._publish_estimate()
+
+    def _episode(self, msg: String) -> None:
+        """A reset put the block somewhere else: the track starts again from its detections."""
+        if self.tracker is not None:
+            self.tracker.reset()
+        self._tick_inputs.reset()
+
+    def _publish_estimate(self) -> None:
+        est = self.tracker.estimate(self.lead_s) if self.tracker is not None else None
+        if est is None:
+            return
+        pose = convert.pose_to_msg(data.Pose(est.stamp_ns, est.position))
+        self.pubs["object"].publish(pose)
+        cov = np.zeros((6, 6))
+        cov[:3, :3] = est.covariance
+        cov[3:, 3:] = np.eye(3) * UNKNOWN_ROTATION_VARIANCE
+        m = PoseWithCovarianceStamped(header=pose.header)
+        m.pose.pose = pose.pose
+        m.pose.covariance = [float(v) for v in cov.reshape(-1)]
+        self.pubs["cov"].publish(m)
 
 
 def main(args: list[str] | None = None) -> int:

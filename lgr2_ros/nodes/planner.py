@@ -5,7 +5,8 @@ point for foreign nodes); parameters made for another task are refused with a ``
 status. A new /lgr2/instruction or a new episode (/lgr2/episode) drops
 the goal at once: without a goal the planner publishes nothing. Reports ``goal`` and
 ``success`` (first tick within the tolerance) on /lgr2/status, and g* (a sphere of the tolerance's
-radius) and the subgoal on /lgr2/markers whenever either changes.
+radius) and the subgoal on /lgr2/markers whenever either changes (not for the kitchen: its goals
+and subgoals are joint values, published in the frame ``names.KITCHEN_GOAL_FRAME``).
 """
 
 from __future__ import annotations
@@ -40,11 +41,21 @@ class Planner(Lgr2Node):
         self.high, k = make_high_level(spec, self.task, k)  # k = 0: the policy's own k
         k = k or task_spec(self.task).k
         self.builder = ObservationBuilder(self.task)
+        # the kitchen's goals are joint values, not places: labelled so, and no goal markers
+        self.goal_frame = names.KITCHEN_GOAL_FRAME if self.task == "kitchen" else names.WORLD_FRAME
         self.core = PlannerCore(self.task, k, self.high, self.builder)
         self._params: dict | None = None
         self._bin: np.ndarray | None = None
         self._seen_episode = False
-        self.inputs = StateInputs(self, self.task, self.param("poses"), self._on_tick, self._on_layout)
+        self.inputs = StateInputs(
+            self,
+            self.task,
+            self.param("poses"),
+            self._on_tick,
+            self._on_layout,
+            pose_source=self.param("pose_source"),
+            tool_frame=self.param("tool_frame"),
+        )
         self.pub = self.create_publisher(PointStamped, names.SUBGOAL, for_publisher(names.SUBGOAL))
         self.markers = GoalMarkers()
         self.markers_pub = self.create_publisher(
@@ -125,18 +136,20 @@ class Planner(Lgr2Node):
             return
         if step is None:
             return
-        self.pub.publish(convert.point_to_msg(data.Point(s.stamp_ns, step.subgoal)))
+        self.pub.publish(convert.point_to_msg(data.Point(s.stamp_ns, step.subgoal, self.goal_frame)))
         self._show_markers(step.subgoal, s.stamp_ns)
         if step.success:
             self.status(
                 "success",
-                f"goal reached within {self.core.tolerance:g} m",
+                f"goal reached within {self.core.tolerance:g}",
                 distance=f"{step.distance:.4f}",
                 stamp_ns=s.stamp_ns,
             )
 
     def _show_markers(self, subgoal: np.ndarray | None, stamp_ns: int | None = None) -> None:
         """g* and the subgoal on /lgr2/markers, when they differ from what was last sent."""
+        if self.goal_frame != names.WORLD_FRAME:
+            return
         stamp = self.now_ns() if stamp_ns is None else stamp_ns
         shown = self.markers.update(self.core.goal, self.core.tolerance, subgoal, stamp)
         if shown is not None:

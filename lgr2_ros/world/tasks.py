@@ -28,6 +28,12 @@ BURNER_SLIDE_RANGE = (-0.009, 0.0)
 # a target this close to a limit is still met within the 0.3 tolerance, so it is admitted.
 JOINT_LIMIT_MARGIN = 0.01
 KITCHEN_DEFAULT_GOAL = (-0.75, -0.88, -0.01)
+# The model joints behind the goal vector [microwave, bottom knob, bottom-burner slide].
+KITCHEN_GOAL_JOINTS = ("microwave", "knob_Joint_2", "bottom_left_burner")
+# FrankaKitchen-v1's control period (40 substeps of 2 ms) and the kitchen's Cartesian step per
+# unit action: the Fetch-frame tasks step 0.05 m per 0.04 s (workspace.ACTION_SCALE, CONTROL_DT).
+KITCHEN_CONTROL_DT = 0.08
+KITCHEN_ACTION_SCALE = 0.03
 # Microwave closed, burner off: where the kitchen joints start and where unset ones stay.
 KITCHEN_REST = (0.0, 0.0, 0.0)
 
@@ -57,6 +63,8 @@ class TaskSpec:
     ``demonstration``: the paper's protocol allows one scripted demonstration at the lower
     level. ``on_graph``: the ROS graph (bridge, planner, controller) runs it. ``variant_of``: the
     task this one is a variant of (its expert, observation layout and reward parameters serve it).
+    ``control_dt``: seconds per control tick; ``action_scale``: metres the gripper target moves
+    per unit of the action's xyz part and tick.
     """
 
     name: str
@@ -69,6 +77,8 @@ class TaskSpec:
     demonstration: bool = False
     on_graph: bool = True
     variant_of: str | None = None
+    control_dt: float = ws.CONTROL_DT
+    action_scale: float = ws.ACTION_SCALE
 
     @property
     def k(self) -> int:
@@ -83,6 +93,18 @@ class TaskSpec:
     def base(self) -> str:
         """The task whose expert, observation layout and reward parameters this one takes."""
         return self.variant_of or self.name
+
+    def goal_error(self, achieved: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """``goal_error`` with this task's groups: the goal is reached where it is within ``tolerance``."""
+        return goal_error(achieved, goal, self.groups)
+
+
+def goal_error(
+    achieved: np.ndarray, goal: np.ndarray, groups: tuple[tuple[int, ...], ...] = ((0, 1, 2),)
+) -> np.ndarray:
+    """The largest group's Euclidean error, batched over leading axes (one group: the distance)."""
+    diff = np.asarray(achieved, dtype=float) - np.asarray(goal, dtype=float)
+    return np.max([np.linalg.norm(diff[..., list(g)], axis=-1) for g in groups], axis=0)
 
 
 TASKS: dict[str, TaskSpec] = {
@@ -105,7 +127,8 @@ TASKS: dict[str, TaskSpec] = {
             groups=((0,), (1, 2)),
             goal_names=("microwave", "knob_a", "knob_b"),
             demonstration=True,
-            on_graph=False,
+            control_dt=KITCHEN_CONTROL_DT,
+            action_scale=KITCHEN_ACTION_SCALE,
         ),
         TaskSpec("reach", "lgr2/Reach-v0", 50, 0.05),
         # The maze with fixed walls, a fixed goal cell and starts two cells from it (k 5 x n 6):

@@ -32,7 +32,7 @@ from lgr2_ros.rl.core import policy_io
 from lgr2_ros.rl.core.config import Config
 from lgr2_ros.rl.core.replay import EpisodeReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.core.rollout import Episode, rollout
-from lgr2_ros.rl.core.sac import METRICS, SACAgent
+from lgr2_ros.rl.core.sac import METRICS, Acting, ActingCopy, SACAgent
 
 
 class AgentPolicy:
@@ -86,29 +86,47 @@ class SACHER(Algorithm):
         return self.agent.updates
 
     # ---- acting -----------------------------------------------------------------------------------
-    def _explore(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        if self.rng.random() < self.cfg.random_eps:
-            return self.rng.uniform(self.act_low, self.act_high)
-        a = self.agent.act(obs["observation"][None], obs["desired_goal"][None])[0]
+    def _explore(self, obs: dict[str, np.ndarray], agent: Acting, rng: np.random.Generator) -> np.ndarray:
+        if rng.random() < self.cfg.random_eps:
+            return rng.uniform(self.act_low, self.act_high)
+        a = agent.act(obs["observation"][None], obs["desired_goal"][None])[0]
         if self.cfg.noise_eps > 0:
-            a = a + self.cfg.noise_eps * (self.act_high - self.act_low) / 2 * self.rng.standard_normal(
-                self.act_dim
-            )
+            scale = self.cfg.noise_eps * (self.act_high - self.act_low) / 2
+            a = a + scale * rng.standard_normal(self.act_dim)
         return np.clip(a, self.act_low, self.act_high)
 
-    def _uniform(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        return self.rng.uniform(self.act_low, self.act_high)
+    def rollout_episode(
+        self, env: gym.Env, seed: int, random_actions: bool, agent: Acting, rng: np.random.Generator
+    ) -> tuple[Episode, dict[str, float]]:
+        """One exploration episode acted by ``agent`` with ``rng``, not stored: ``collect_episode``
+        with the learner's own, or the trainer's collector thread with an ``acting_copy``."""
 
-    def collect_episode(self, env: gym.Env, seed: int, random_actions: bool) -> dict[str, float]:
-        act, goals = self._uniform if random_actions else self._explore, None
+        def act(obs: dict[str, np.ndarray]) -> np.ndarray:
+            if random_actions:
+                return rng.uniform(self.act_low, self.act_high)
+            return self._explore(obs, agent, rng)
+
+        goals = None
         if self.goal_explore is not None:
-            act, goals = self.goal_explore.wrap(act, self.rng, warmup=random_actions)
+            act, goals = self.goal_explore.wrap(act, rng, warmup=random_actions)
         ep = rollout(env, act, seed)
         if goals is not None:  # the goals the actor was conditioned on, not g*
             ep = dataclasses.replace(ep, goal=np.asarray(goals, np.float32))
+        return ep, {"steps": ep.steps, "success": ep.success, "return": ep.reward}
+
+    def store_episode(self, ep: Episode) -> None:
+        """Into the replay and the normalisers."""
         self.replay.add_episode(ep.obs, ep.ag, ep.goal, ep.action)
         self.agent.update_normalizers(ep.obs, np.concatenate([ep.goal, ep.ag]))
-        return {"steps": ep.steps, "success": ep.success, "return": ep.reward}
+
+    def acting_copy(self, seed: int) -> ActingCopy:
+        """A copy of the actor and normalisers for ``rollout_episode`` in another thread (``sync`` it)."""
+        return ActingCopy(self.agent, seed)
+
+    def collect_episode(self, env: gym.Env, seed: int, random_actions: bool) -> dict[str, float]:
+        ep, stats = self.rollout_episode(env, seed, random_actions, self.agent, self.rng)
+        self.store_episode(ep)
+        return stats
 
     # ---- learning ---------------------------------------------------------------------------------
     def update(self, n: int) -> dict[str, float]:

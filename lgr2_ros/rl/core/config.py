@@ -82,6 +82,10 @@ class Config:
     update_mode: str = "fused"  # "fused": one backward + one optimizer step; "sequential": textbook SAC order
     optimizer_impl: str = "fused"  # torch Adam implementation: "fused", "foreach" or "single"
     compile: bool = False
+    # both cores (docs/learning.md, "Both cores"): 2 runs the fused update's critic and actor halves on
+    # two threads; overlap collects the next cycle's episodes in a thread while this cycle's updates run
+    update_threads: int = 1
+    overlap: bool = False
     # the algorithm's own options (rl.algos.options: one typed dataclass per algorithm), kept in checkpoints
     extra: dict = field(default_factory=dict)
     # training episodes see the block as a camera does, with randomized dynamics (envs.sim_to_real)
@@ -236,6 +240,10 @@ def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
         SimToRealOptions.from_dict(values["sim_to_real"])
     if values.get("obs_encoding", "raw") not in ENCODINGS:
         raise ValueError(f"obs_encoding must be one of {list(ENCODINGS)}, got {values['obs_encoding']!r}")
+    if values.get("update_threads", 1) not in (1, 2):
+        raise ValueError(f"update_threads must be 1 or 2, got {values['update_threads']!r}")
+    if values.get("update_threads", 1) == 2 and values.get("update_mode", "fused") != "fused":
+        raise ValueError("update_threads 2 splits the fused update: it needs update_mode fused")
     if values.get("bf16", "auto") not in (True, False, "auto"):
         raise ValueError(f"bf16 must be true, false or auto, got {values['bf16']!r}")
     return Config(**values)

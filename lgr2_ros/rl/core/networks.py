@@ -83,15 +83,23 @@ class TanhGaussianActor(nn.Module):
         mean, log_std = self.head(x).chunk(2, dim=-1)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
-    def _draw(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(mean, log_std, noise, pre-tanh sample): the one noise draw acting and the losses share."""
+    def _draw(
+        self, obs: torch.Tensor, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(mean, log_std, noise, pre-tanh sample): the one noise draw acting and the losses share.
+        ``generator`` (default: torch's global one) lets a thread draw without touching the others'."""
         mean, log_std = self._features(obs)
-        noise = torch.randn_like(mean)
+        if generator is None:
+            noise = torch.randn_like(mean)
+        else:
+            noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
         return mean, log_std, noise, mean + log_std.exp() * noise
 
-    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(
+        self, obs: torch.Tensor, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Sample with the reparameterisation trick: (action, log_prob, deterministic action)."""
-        mean, log_std, noise, pre = self._draw(obs)
+        mean, log_std, noise, pre = self._draw(obs, generator)
         action = torch.tanh(pre)
         # log N(pre; mean, std) minus the tanh Jacobian, in the numerically stable form
         # log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)).
@@ -99,10 +107,10 @@ class TanhGaussianActor(nn.Module):
         log_prob = log_prob - (2.0 * (math.log(2.0) - pre - nnf.softplus(-2.0 * pre))).sum(-1)
         return action, log_prob, torch.tanh(mean)
 
-    def sample(self, obs: torch.Tensor) -> torch.Tensor:
+    def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         """The action ``forward`` would sample, without the log-prob it needs for the losses:
         acting takes this every tick, and the log-prob was a third of it."""
-        return torch.tanh(self._draw(obs)[3])
+        return torch.tanh(self._draw(obs, generator)[3])
 
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self._features(obs)[0])

@@ -8,12 +8,21 @@ before this step's critic update, a one-step lag that costs nothing measurable).
 ``sequential`` mode is the textbook order (critic step, then actor step on the updated
 critic), kept for comparison. Metrics stay torch tensors: nothing in the update calls
 ``.item()``, so there is no host sync per step.
+
+``update_threads: 2`` runs the fused update's two halves at once: the critic half (TD target,
+critic loss, its Adam step, the targets) on the calling thread and the actor half (actor + BC
+loss, temperature loss, their Adam step) on a helper thread. Each half reads the other's
+networks from a copy taken before the step, so the arithmetic is the fused update's (the same
+one-step lag); what differs is the noise, which each half draws from its own generator (kept
+in the state) instead of torch's global one.
 """
 
 from __future__ import annotations
 
 import contextlib
+import copy
 import itertools
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import torch
@@ -50,7 +59,59 @@ def _adam(params, lrs: list[float], impl: str) -> torch.optim.Adam:
     return torch.optim.Adam(groups, **kwargs[impl])
 
 
-class SACAgent:
+class Acting:
+    """Actions from raw observations: encoding, clipping, normalisers, actor, action box. The agent
+    is one; an ``ActingCopy`` is another, with its own weights and noise, for a collector thread."""
+
+    cfg: Config
+    encoding: ObsEncoding
+    obs_norm: Normalizer
+    goal_norm: Normalizer
+    actor: TanhGaussianActor
+    action_scale: np.ndarray
+    action_bias: np.ndarray
+    generator: torch.Generator | None = None  # None: torch's global generator
+
+    def inputs(self, obs: np.ndarray | torch.Tensor, goal: np.ndarray | torch.Tensor) -> torch.Tensor:
+        """Network input for batches of raw obs and goals (arrays or tensors): encoded, clipped,
+        normalised, joined."""
+        obs = torch.as_tensor(self.encoding(obs), dtype=torch.float32)
+        obs = obs.clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
+        goal = torch.as_tensor(goal, dtype=torch.float32).clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
+        return torch.cat([self.obs_norm.normalize(obs), self.goal_norm.normalize(goal)], dim=-1)
+
+    @torch.inference_mode()
+    def act(self, obs: np.ndarray, goal: np.ndarray, deterministic: bool = False) -> np.ndarray:
+        """Batched actions (N, act_dim) for obs (N, obs_dim) and goals (N, goal_dim), in env units."""
+        x = self.inputs(obs, goal)
+        a = self.actor.deterministic(x) if deterministic else self.actor.sample(x, self.generator)
+        return a.double().numpy() * self.action_scale + self.action_bias
+
+
+class ActingCopy(Acting):
+    """A private copy of an agent's actor and normalisers that acts while the agent updates (the
+    trainer's collector thread). Its exploration noise comes from its own generator (seeded with
+    ``seed``), so acting never draws from the stream the updates use; ``sync`` refreshes it in place."""
+
+    def __init__(self, agent: SACAgent, seed: int) -> None:
+        self.agent = agent
+        self.cfg, self.encoding = agent.cfg, agent.encoding
+        self.action_scale, self.action_bias = agent.action_scale, agent.action_bias
+        self.actor = copy.deepcopy(agent.actor).requires_grad_(False)
+        self.obs_norm, self.goal_norm = copy.deepcopy(agent.obs_norm), copy.deepcopy(agent.goal_norm)
+        self.generator = torch.Generator().manual_seed(seed)
+        self._pairs = (list(self.actor.parameters()), list(agent.actor.parameters()))
+        self.sync()
+
+    @torch.no_grad()
+    def sync(self) -> None:
+        """Take the agent's current actor weights and normaliser statistics (while it is not updating)."""
+        torch._foreach_copy_(*self._pairs)
+        self.obs_norm.load_state_dict(self.agent.obs_norm.state_dict())
+        self.goal_norm.load_state_dict(self.agent.goal_norm.state_dict())
+
+
+class SACAgent(Acting):
     """SAC on inputs [normalised obs, normalised goal]; actions in the env's box."""
 
     def __init__(
@@ -86,7 +147,18 @@ class SACAgent:
         self.target_entropy = float(-act_dim if cfg.target_entropy is None else cfg.target_entropy)
         actor_p, critic_p = list(self.actor.parameters()), list(self.critic.parameters())
         alpha_p = [self.log_alpha] if cfg.learn_alpha else []
-        if cfg.update_mode == "fused":
+        self._split: _SplitUpdate | None = None
+        if cfg.update_threads not in (1, 2):
+            raise ValueError(f"update_threads must be 1 or 2, got {cfg.update_threads!r}")
+        if cfg.update_threads == 2:
+            if cfg.update_mode != "fused":
+                raise ValueError("update_threads 2 splits the fused update; it needs update_mode fused")
+            actor_groups = [(actor_p, cfg.actor_lr)] + ([(alpha_p, cfg.alpha_lr)] if alpha_p else [])
+            self.optimizers = [
+                _adam([critic_p], [cfg.critic_lr], cfg.optimizer_impl),
+                _adam([g for g, _ in actor_groups], [lr for _, lr in actor_groups], cfg.optimizer_impl),
+            ]
+        elif cfg.update_mode == "fused":
             groups = [(actor_p, cfg.actor_lr), (critic_p, cfg.critic_lr)]
             groups += [(alpha_p, cfg.alpha_lr)] if alpha_p else []
             self.optimizers = [_adam([g for g, _ in groups], [lr for _, lr in groups], cfg.optimizer_impl)]
@@ -104,32 +176,20 @@ class SACAgent:
         if return_low is not None:
             self.target_low = float(return_low)
         self.updates = 0
+        self._bf16 = cfg.use_bf16  # probed once: torch.compile cannot trace the hardware query
         self._fused_losses = torch.compile(self._losses) if cfg.compile else self._losses
+        if cfg.update_threads == 2:
+            self._split = _SplitUpdate(self)
 
     # ---- inputs -----------------------------------------------------------------------------------
-    def inputs(self, obs: np.ndarray | torch.Tensor, goal: np.ndarray | torch.Tensor) -> torch.Tensor:
-        """Network input for batches of raw obs and goals (arrays or tensors): encoded, clipped,
-        normalised, joined."""
-        obs = torch.as_tensor(self.encoding(obs), dtype=torch.float32)
-        obs = obs.clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
-        goal = torch.as_tensor(goal, dtype=torch.float32).clamp(-self.cfg.clip_obs, self.cfg.clip_obs)
-        return torch.cat([self.obs_norm.normalize(obs), self.goal_norm.normalize(goal)], dim=-1)
-
     def _autocast(self):
-        if self.cfg.use_bf16:
+        if self._bf16:
             return torch.autocast("cpu", dtype=torch.bfloat16)
         return contextlib.nullcontext()
 
     def update_normalizers(self, obs: np.ndarray, goals: np.ndarray) -> None:
         self.obs_norm.update(np.clip(self.encoding(obs), -self.cfg.clip_obs, self.cfg.clip_obs))
         self.goal_norm.update(np.clip(goals, -self.cfg.clip_obs, self.cfg.clip_obs))
-
-    @torch.inference_mode()
-    def act(self, obs: np.ndarray, goal: np.ndarray, deterministic: bool = False) -> np.ndarray:
-        """Batched actions (N, act_dim) for obs (N, obs_dim) and goals (N, goal_dim), in env units."""
-        x = self.inputs(obs, goal)
-        a = self.actor.deterministic(x) if deterministic else self.actor.sample(x)
-        return a.double().numpy() * self.action_scale + self.action_bias
 
     def unit_action(self, action: np.ndarray) -> torch.Tensor:
         """Actions in env units (as replay stores them) -> the networks' [-1, 1], float32."""
@@ -157,10 +217,16 @@ class SACAgent:
         return cat("obs"), cat("goal"), act, cat("reward"), cat("next_obs"), discount
 
     def _target_q(
-        self, nx: torch.Tensor, reward: torch.Tensor, discount: torch.Tensor, alpha: torch.Tensor
+        self,
+        nx: torch.Tensor,
+        reward: torch.Tensor,
+        discount: torch.Tensor,
+        alpha: torch.Tensor,
+        actor: TanhGaussianActor | None = None,
+        generator: torch.Generator | None = None,
     ) -> torch.Tensor:
         with torch.no_grad():
-            na, nlogp, _ = self.actor(nx)
+            na, nlogp, _ = (self.actor if actor is None else actor)(nx, generator)
             tq = self.critic_target(nx, na).min(0).values.float() - alpha * nlogp.float()
             y = reward + discount * tq
             return y.clamp(self.target_low, 0.0) if self.cfg.clip_target else y
@@ -169,9 +235,11 @@ class SACAgent:
         q = self.critic(x, act).float()
         return 0.5 * (q - y).pow(2).mean(1).sum(), q
 
-    def _actor_loss(self, x, act, q_data, alpha, n_demo: int):
-        pa, logp, mean_a = self.actor(x)
-        qpi = self.critic(x, pa, detach=True).min(0).values.float()
+    def _actor_loss(self, x, act, q_demo, alpha, n_demo: int, critic=None, generator=None):
+        """``q_demo``: the critics' Q of the demonstrated actions on the last ``n_demo`` rows (the
+        Q-filter's reference); ``critic``: whose (detached) Q the actor climbs, the agent's own by default."""
+        pa, logp, mean_a = self.actor(x, generator)
+        qpi = (self.critic if critic is None else critic)(x, pa, detach=True).min(0).values.float()
         logp = logp.float()
         actor_loss = (alpha * logp - qpi).mean()
         bc_loss = torch.zeros(())
@@ -180,7 +248,7 @@ class SACAgent:
             d = slice(x.shape[0] - n_demo, None)
             keep = torch.ones(n_demo)
             if self.cfg.q_filter:
-                keep = (q_data.detach().min(0).values[d] > qpi.detach()[d]).float()
+                keep = (q_demo.detach().min(0).values > qpi.detach()[d]).float()
             per = (mean_a[d].float() - act[d]).pow(2).sum(-1)
             bc_loss = (per * keep).sum() / n_demo
             bc_fraction = keep.mean()
@@ -197,7 +265,8 @@ class SACAgent:
         with self._autocast():
             y = self._target_q(nx, reward, discount, alpha)
             critic_loss, q = self._critic_loss(x, act, y)
-            actor_loss, logp, bc_loss, bc_fraction = self._actor_loss(x, act, q, alpha, n_demo)
+            q_demo = q[:, q.shape[1] - n_demo :]
+            actor_loss, logp, bc_loss, bc_fraction = self._actor_loss(x, act, q_demo, alpha, n_demo)
             total = critic_loss + actor_loss
             if self.cfg.learn_alpha:
                 total = total + self._alpha_loss(logp)
@@ -208,7 +277,9 @@ class SACAgent:
         """One gradient step; returns the metrics named in ``METRICS`` as one tensor (no host sync)."""
         obs, goal, act, reward, next_obs, discount = self._tensors(batch, demo)
         n_demo = 0 if demo is None else demo.obs.shape[0]
-        if self.cfg.update_mode == "fused":
+        if self._split is not None:
+            metrics = self._split.step(obs, goal, act, reward, next_obs, discount, n_demo)
+        elif self.cfg.update_mode == "fused":
             total, metrics = self._fused_losses(obs, goal, act, reward, next_obs, discount, n_demo)
             opt = self.optimizers[0]
             opt.zero_grad(set_to_none=True)
@@ -230,7 +301,8 @@ class SACAgent:
         critic_loss.backward()
         self.optimizers[0].step()
         with self._autocast():
-            actor_loss, logp, bc_loss, bc_fraction = self._actor_loss(x, act, q, alpha, n_demo)
+            q_demo = q[:, q.shape[1] - n_demo :]
+            actor_loss, logp, bc_loss, bc_fraction = self._actor_loss(x, act, q_demo, alpha, n_demo)
         self.optimizers[1].zero_grad(set_to_none=True)
         actor_loss.backward()
         self.optimizers[1].step()
@@ -256,6 +328,7 @@ class SACAgent:
             "obs_norm": self.obs_norm.state_dict(),
             "goal_norm": self.goal_norm.state_dict(),
             "updates": self.updates,
+            **({"generators": self._split.generator_states()} if self._split is not None else {}),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -269,6 +342,84 @@ class SACAgent:
         self.obs_norm.load_state_dict(state["obs_norm"])
         self.goal_norm.load_state_dict(state["goal_norm"])
         self.updates = int(state["updates"])
+        if self._split is not None:
+            self._split.load_generator_states(state["generators"])
+
+
+class _SplitUpdate:
+    """The fused update on two threads (``update_threads: 2``): the critic half here, the actor half
+    on one helper thread. Before each step both read-only copies (the actor for the TD target, the
+    critics for the actor's Q and the Q-filter) are refreshed while neither half runs, so each half
+    sees the other's networks from before the step, as the fused update does."""
+
+    def __init__(self, agent: SACAgent) -> None:
+        self.agent = agent
+        self.actor_view = copy.deepcopy(agent.actor).requires_grad_(False)
+        self.critic_view = copy.deepcopy(agent.critic).requires_grad_(False)
+        self._pairs = [
+            (list(self.actor_view.parameters()), list(agent.actor.parameters())),
+            (list(self.critic_view.parameters()), list(agent.critic.parameters())),
+        ]
+        # noise for the TD target (this thread) and for the actor loss (the helper), seeded from
+        # torch's global stream so that torch.manual_seed still fixes the run
+        seeds = torch.randint(0, 2**62, (2,)).tolist()
+        self.generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
+        self._pool: ThreadPoolExecutor | None = None
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_pool": None}  # a deep copy gets its own helper thread when it updates
+
+    def generator_states(self) -> list[torch.Tensor]:
+        return [g.get_state() for g in self.generators]
+
+    def load_generator_states(self, states: list[torch.Tensor]) -> None:
+        for g, st in zip(self.generators, states, strict=True):
+            g.set_state(st)
+
+    def step(self, obs, goal, act, reward, next_obs, discount, n_demo: int) -> torch.Tensor:
+        ag = self.agent
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="sac-actor-half")
+        with torch.no_grad():
+            for view, live in self._pairs:
+                torch._foreach_copy_(view, live)
+        alpha = ag.log_alpha.detach().exp()
+        x, nx = ag.inputs(obs, goal), ag.inputs(next_obs, goal)
+        actor_half = self._pool.submit(self._actor_half, x, act, alpha, n_demo)
+        try:
+            critic_loss, q = self._critic_half(x, nx, act, reward, discount, alpha)
+        finally:
+            actor_loss, logp, bc_loss, bc_fraction = actor_half.result()
+        return _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction)
+
+    def _critic_half(self, x, nx, act, reward, discount, alpha):
+        ag = self.agent
+        with ag._autocast():
+            y = ag._target_q(nx, reward, discount, alpha, self.actor_view, self.generators[0])
+            critic_loss, q = ag._critic_loss(x, act, y)
+        opt = ag.optimizers[0]
+        opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        opt.step()
+        return critic_loss, q
+
+    def _actor_half(self, x, act, alpha, n_demo: int):
+        ag = self.agent
+        with ag._autocast():
+            q_demo = None
+            if n_demo:
+                d = slice(x.shape[0] - n_demo, None)
+                with torch.no_grad():
+                    q_demo = self.critic_view(x[d], act[d]).float()
+            actor_loss, logp, bc_loss, bc_fraction = ag._actor_loss(
+                x, act, q_demo, alpha, n_demo, self.critic_view, self.generators[1]
+            )
+            total = actor_loss + ag._alpha_loss(logp) if ag.cfg.learn_alpha else actor_loss
+        opt = ag.optimizers[1]
+        opt.zero_grad(set_to_none=True)
+        total.backward()
+        opt.step()
+        return actor_loss, logp, bc_loss, bc_fraction
 
 
 def update_flops(obs_dim: int, goal_dim: int, act_dim: int, hidden: int, layers: int, batch: int) -> float:

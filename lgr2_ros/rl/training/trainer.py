@@ -10,6 +10,10 @@ only between cycles, so the checkpoint (algorithm state, RNG states, counters) i
 state: a run killed at any moment and resumed from its last checkpoint continues bit for
 bit as if never stopped. Evaluation runs the deterministic policy on a fixed set of seeded
 episodes in its own environment and touches no training RNG.
+
+``overlap: true`` collects cycle k+1's episodes in a thread while cycle k's updates run
+(``collector.py``: the policy lag, what stays deterministic); checkpoints are still taken between
+cycles and then also hold the collector's generators and its finished, not yet stored, episodes.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from lgr2_ros.rl.core.allocator import tune_allocator
 from lgr2_ros.rl.core.config import Config, changed_keys, save_config
 from lgr2_ros.rl.core.evaluation import evaluate
 from lgr2_ros.rl.core.seeds import EVAL_SEED
+from lgr2_ros.rl.training.collector import Block, Collector, Overlappable, episode_seed
 from lgr2_ros.rl.training.demo_starts import DemoStarts, demo_starts
 from lgr2_ros.rl.training.metrics import MetricsLog
 
@@ -42,10 +47,6 @@ METRICS_CSV = "metrics.csv"
 # Config keys a resumed run may change (more steps, other logging cadence, other thread count).
 RESUMABLE_CHANGES = {"total_steps", "eval_every_steps", "eval_episodes", "checkpoint_every_steps", "threads"}
 CHECKPOINT_KEYS = ("task", "algo", "seed", "config", "counters", "window", "last_eval", "torch_rng", "state")
-
-
-def episode_seed(seed: int, episode: int) -> int:
-    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
 
 
 def atomic_torch_save(obj: object, path: Path) -> None:
@@ -58,6 +59,16 @@ def atomic_torch_save(obj: object, path: Path) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def _check_overlap(algo: str, env_factory: Callable[[], gym.Env] | None) -> None:
+    if env_factory is not None:
+        raise ValueError("overlap steps the trainer's own simulator in a thread, not an env_factory")
+    if not issubclass(algorithm_class(algo), Overlappable):
+        raise ValueError(
+            f"overlap is not available for {algo!r}: it collects with a copy of one SAC actor "
+            "(algorithms sac and l2r); the hierarchies and DAC store more than a flat episode"
+        )
 
 
 class Trainer:
@@ -78,6 +89,8 @@ class Trainer:
         torch.set_num_threads(cfg.threads)
         tune_allocator()
         torch.manual_seed(seed)
+        if cfg.overlap:
+            _check_overlap(algo, env_factory)
         # env_factory (e.g. the ROS graph): one environment; evaluations run between its episodes
         try:
             self.env = env_factory() if env_factory is not None else make_env(task)
@@ -103,6 +116,10 @@ class Trainer:
         }
         self.window: dict[str, list[float]] = {}
         self.last_eval: dict = {}
+        self.collector: Collector | None = None
+        self.pending: Block = []  # overlap: episodes collected for the next cycle, not yet stored
+        if cfg.overlap:
+            self.collector = Collector(self.algo, self.train_env, cfg, seed)
         self.out.mkdir(parents=True, exist_ok=True)  # only now: a refused run leaves no folder behind
         self.log = MetricsLog(self.out / METRICS_CSV)
         if (self.out / CHECKPOINT).exists():
@@ -124,9 +141,15 @@ class Trainer:
                 "last_eval": self.last_eval,
                 "torch_rng": torch.get_rng_state(),
                 "state": self.algo.state_dict(),
+                **self._collector_state(),
             },
             self.out / CHECKPOINT,
         )
+
+    def _collector_state(self) -> dict:
+        if self.collector is None:
+            return {}
+        return {"collector": self.collector.state_dict(), "pending": self.pending}
 
     def load_checkpoint(self) -> None:
         path = self.out / CHECKPOINT
@@ -158,6 +181,9 @@ class Trainer:
         self.counters = ckpt["counters"]
         self.window, self.last_eval = ckpt["window"], ckpt["last_eval"]
         torch.set_rng_state(ckpt["torch_rng"])
+        if self.collector is not None:
+            self.collector.load_state_dict(ckpt["collector"])
+            self.pending = ckpt["pending"]
         self.log.truncate(self.counters["steps"])
 
     # ---- one cycle --------------------------------------------------------------------------------
@@ -165,8 +191,36 @@ class Trainer:
         for k, v in values.items():
             self.window.setdefault(k, []).append(float(v))
 
+    def _count(self, stats: dict[str, float]) -> int:
+        """Count one stored training episode and record its statistics; returns its steps."""
+        c = self.counters
+        c["steps"] += int(stats["steps"])
+        c["episodes"] += 1
+        self._record(
+            {
+                "train/success_rate": stats["success"],
+                "train/return_mean": stats["return"],
+                **{f"train/{k}": v for k, v in stats.items() if k not in ("steps", "success", "return")},
+            }
+        )
+        return int(stats["steps"])
+
+    def _updates_due(self, steps: int) -> int:
+        """Updates this cycle owes for its ``steps``: none in warm-up, else utd's (fractions carried)."""
+        cfg, c = self.cfg, self.counters
+        if c["steps"] < cfg.warmup_steps:
+            return 0
+        if cfg.updates_per_cycle > 0:
+            return cfg.updates_per_cycle
+        c["update_credit"] += cfg.utd * steps
+        n = int(c["update_credit"])
+        c["update_credit"] -= n
+        return n
+
     def cycle(self) -> int:
         """Collect, then update; returns the environment steps taken."""
+        if self.collector is not None:
+            return self._overlapped_cycle(self.collector)
         cfg, c = self.cfg, self.counters
         steps = 0
         for _ in range(cfg.episodes_per_cycle):
@@ -176,24 +230,30 @@ class Trainer:
             stats = self.algo.collect_episode(self.train_env, episode_seed(self.seed, c["episodes"]), warm)
             if isinstance(self.train_env, DemoStarts):
                 stats = {**stats, "demo_start": float(self.train_env.start_tick >= 0)}
-            c["steps"] += int(stats["steps"])
-            c["episodes"] += 1
-            steps += int(stats["steps"])
-            self._record(
-                {
-                    "train/success_rate": stats["success"],
-                    "train/return_mean": stats["return"],
-                    **{f"train/{k}": v for k, v in stats.items() if k not in ("steps", "success", "return")},
-                }
-            )
+            steps += self._count(stats)
         if c["steps"] >= cfg.warmup_steps:
-            if cfg.updates_per_cycle > 0:
-                n = cfg.updates_per_cycle
-            else:
-                c["update_credit"] += cfg.utd * steps
-                n = int(c["update_credit"])
-                c["update_credit"] -= n
-            self._record(self.algo.update(n))
+            self._record(self.algo.update(self._updates_due(steps)))
+        c["cycles"] += 1
+        return steps
+
+    def _overlapped_cycle(self, collector: Collector) -> int:
+        """Store the episodes collected during the last cycle (or collect them now), start the
+        collector on the next cycle's, and update meanwhile."""
+        c = self.counters
+        block = self.pending or collector.collect_now(c["steps"], c["episodes"])
+        self.pending = []
+        steps = 0
+        for ep, stats in block:
+            self.algo.store_episode(ep)
+            steps += self._count(stats)
+        n = self._updates_due(steps)
+        if c["steps"] < self.cfg.total_steps:
+            collector.start(c["steps"], c["episodes"])
+        try:
+            if c["steps"] >= self.cfg.warmup_steps:
+                self._record(self.algo.update(n))
+        finally:
+            self.pending = collector.wait()
         c["cycles"] += 1
         return steps
 
@@ -251,6 +311,8 @@ class Trainer:
         return self.last_eval
 
     def close(self) -> None:
+        if self.collector is not None:
+            self.collector.close()
         self.env.close()
         if self.eval_env is not self.env:
             self.eval_env.close()

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# One evaluation of the shipped pick_place policy through the lockstep graph with the perception
+# node up, bag recorded (without images) to runs/perception/NAME; appends one JSON line (the
+# summary, the wall time, the CPU and the load) to results/perception/runs.jsonl.
+# Usage: benchmarks/perception_runs.sh NAME POSES CAMERA_HZ [FILTER] [EPISODES] [TASK] [POLICY] [SEED]
+#   POSES ground_truth | perceived; FILTER none | kalman (empty: the node's default);
+#   defaults: 20 episodes, pick_place, policies/pick_place/lgr2, seed 0 (episode i: seed + i).
+# Run one at a time: the graph is CPU-bound (rendering) and lockstep perception lags by as many
+# ticks as the machine is slow.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+# a domain of its own: another graph on the default domain would answer this one's episodes
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((1 + $$ % 99))}
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+name=$1
+poses=$2
+hz=$3
+filter=${4:-}
+episodes=${5:-20}
+task=${6:-pick_place}
+policy=${7:-policies/$task/lgr2}
+seed=${8:-0}
+run=runs/perception/$name
+mkdir -p runs/perception results/perception
+rm -rf "$run" "$run.logs"
+params=runs/perception/$name.params.yaml
+{
+  echo "evaluate:"
+  echo "  ros__parameters:"
+  echo "    record_images: false"
+  if [[ -n $filter ]]; then
+    echo "perception:"
+    echo "  ros__parameters:"
+    echo "    filter: $filter"
+  fi
+} > "$params"
+load=$(cut -d' ' -f1 /proc/loadavg)
+start=$(date +%s.%N)
+line=$(.venv/bin/lgr2 bringup --task "$task" --mode lockstep --perception --poses "$poses" \
+  --camera-rate "$hz" --evaluate "$episodes" --bag "$run" --policy "$policy" --seed "$seed" \
+  --params-file config/lgr2.yaml --params-file "config/$task.yaml" --params-file "$params" \
+  --log-dir "$run.logs" | tail -n 1)
+wall=$(echo "$(date +%s.%N) - $start" | bc)
+cpu=$(lscpu | sed -n 's/^Model name: *//p' | head -n 1)
+echo "{\"name\": \"$name\", \"task\": \"$task\", \"poses\": \"$poses\", \"camera_rate_hz\": $hz," \
+  "\"filter\": \"${filter:-default}\", \"seed\": $seed, \"wall_s\": $wall, \"load_at_start\": $load," \
+  "\"cpu\": \"$cpu\", \"summary\": $line}" >> results/perception/runs.jsonl
+tail -n 1 results/perception/runs.jsonl
