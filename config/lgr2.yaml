@@ -32,6 +32,10 @@ perception:
     # docs/perception.md)
     filter: none
     filter_lead: 0.04
+    # best_effort (a RealSense driver's images) or reliable; latest or stamp (a pose for every
+    # frame); bringup --mode lockstep --perception sets reliable and, with perceived poses, stamp
+    image_reliability: best_effort
+    perception_sync: latest
 
 planner:
   ros__parameters:
@@ -39,11 +43,17 @@ planner:
     # the gripper pose: topic (/lgr2/ee_pose) or tf (world -> tool_frame)
     pose_source: topic
     tool_frame: tool0
+    # perceived poses: latest (the newest) or stamp (a camera tick waits for its own frame's pose;
+    # bringup --mode lockstep --perception --poses perceived sets it and camera_rate_hz)
+    perception_sync: latest
+    camera_rate_hz: 0.0
 
 controller:
   ros__parameters:
     pose_source: topic
     tool_frame: tool0
+    perception_sync: latest
+    camera_rate_hz: 0.0
     max_speed: 1.0
     max_accel: 25.0
     watchdog_period: 0.02

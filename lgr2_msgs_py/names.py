@@ -124,6 +124,10 @@ LATCHED = QosSpec("reliable", "transient_local", 1)
 # RealSense driver's own best-effort images are matched by perception's best-effort reader.
 SENSOR = QosSpec("reliable", "volatile", 5)
 IMAGES = QosSpec("best_effort", "volatile", 2)
+# The sim bridge's image writers: reliable, so a reliable reader (perception with
+# image_reliability reliable, lockstep) gets every frame; a best-effort reader matches it too.
+IMAGES_WRITER = QosSpec("reliable", "volatile", 2)
+IMAGE_RELIABILITIES = ("best_effort", "reliable")
 STATUS_QOS = QosSpec("reliable", "volatile", 50)
 CLOCK_QOS = QosSpec("reliable", "volatile", 1)  # matches rclpy's best-effort /clock reader too
 DIAGNOSTICS_QOS = QosSpec("reliable", "volatile", 10)  # diagnostic_updater's and the aggregator's

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from lgr2_msgs_py.names import TOPIC_BY_NAME, QosSpec
+from lgr2_msgs_py.names import IMAGE_RELIABILITIES, IMAGES, IMAGES_WRITER, TOPIC_BY_NAME, QosSpec
 
 # The contract's depths (5-10 for the per-tick streams) are what a consumer needs. A reliable
 # KEEP_LAST writer forgets samples beyond its own depth even when a lagging reader has not
@@ -45,9 +45,23 @@ def _buffered(spec: QosSpec) -> bool:
 
 
 def for_publisher(name: str) -> QoSProfile:
-    """The contract's QoS with a writer history of at least WRITER_DEPTH (see above)."""
+    """The contract's QoS with a writer history of at least WRITER_DEPTH (see above); camera
+    topics are written reliable (IMAGES_WRITER), which readers of either reliability match."""
     spec = TOPIC_BY_NAME[name].qos
+    if spec == IMAGES:
+        return profile(IMAGES_WRITER)
     return profile(spec, max(spec.depth, WRITER_DEPTH) if _buffered(spec) else None)
+
+
+def for_image_reader(name: str, reliability: str) -> QoSProfile:
+    """A camera topic read ``best_effort`` (a RealSense driver's stream) or ``reliable`` (every
+    frame of the sim bridge's reliable writer)."""
+    if reliability not in IMAGE_RELIABILITIES:
+        raise ValueError(
+            f"image_reliability must be one of {', '.join(IMAGE_RELIABILITIES)}, got {reliability!r}"
+        )
+    spec = TOPIC_BY_NAME[name].qos
+    return profile(QosSpec(reliability, spec.durability, spec.depth))
 
 
 def for_recorder(spec: QosSpec) -> QoSProfile:

@@ -34,4 +34,11 @@ def test_bench_sac_reports_speed_and_flops(tmp_path, capsys) -> None:
     cpu_ratio = result["ours_steps_per_cpu_s"] / result["sb3_steps_per_cpu_s"]
     assert abs(result["ratio_vs_sb3_cpu_time"] - cpu_ratio) < 0.02
     assert 1.0 < result["update_gflop"] < 1.3
+    # ours on both cores: the update's halves on two threads, then with collection overlapped too
+    for name in ("ours_split", "ours_overlap"):
+        assert result[f"{name}_steps_per_s"] > 0 and len(result[f"{name}_steps_per_s_blocks"]) == 1
+        assert result[f"{name}_cpu_per_wall"] > 0 and result[f"{name}_updates_per_s"] > 0
+    best = max(("ours", "ours_split", "ours_overlap"), key=lambda n: result[f"{n}_steps_per_s"])
+    assert result["ratio_vs_sbx_ours"] == best
+    assert [row["config"].get("update_threads") for row in result["ablation"]] == [None, 2]
     assert json.loads(out.read_text())["ratio_vs_sb3"] == result["ratio_vs_sb3"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -126,12 +128,13 @@ def test_actor_loss_sends_no_gradient_to_the_critic() -> None:
     assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.actor.parameters())
 
 
-@pytest.mark.parametrize("mode", ["fused", "sequential"])
+@pytest.mark.parametrize(("mode", "threads"), [("fused", 1), ("sequential", 1), ("fused", 2)])
 @pytest.mark.parametrize("bf16", [False, True])
-def test_updates_fit_a_fixed_batch(mode: str, bf16: bool) -> None:
+def test_updates_fit_a_fixed_batch(mode: str, threads: int, bf16: bool) -> None:
     torch.manual_seed(0)
     # gamma 0: the TD target is the reward, so the critic loss must fall towards 0
-    agent = SACAgent(OBS, G, A, small_cfg(update_mode=mode, bf16=bf16, gamma=0.0))
+    cfg = small_cfg(update_mode=mode, update_threads=threads, bf16=bf16, gamma=0.0)
+    agent = SACAgent(OBS, G, A, cfg)
     b = batch()
     first = agent.update(b)
     for _ in range(150):
@@ -139,6 +142,48 @@ def test_updates_fit_a_fixed_batch(mode: str, bf16: bool) -> None:
     assert first.shape == (len(METRICS),) and torch.isfinite(last).all()
     assert last[0] < 0.2 * first[0]  # critic loss
     assert agent.updates == 151
+
+
+def test_split_update_is_the_fused_update() -> None:
+    """update_threads 2 runs the critic and actor halves on two threads, each against the other's
+    networks from before the step: given the fused update's noise, the same numbers."""
+    torch.manual_seed(0)
+    fused = SACAgent(OBS, G, A, small_cfg(bf16=False))
+    split = SACAgent(OBS, G, A, small_cfg(bf16=False, update_threads=2))
+    for name in ("actor", "critic", "critic_target"):
+        getattr(split, name).load_state_dict(getattr(fused, name).state_dict())
+    for step in range(4):  # demonstration rows too: the BC term and its Q-filter
+        split._split.generator.set_state(torch.get_rng_state())
+        m_fused = fused.update(batch(step), batch(100 + step, n=8))
+        m_split = split.update(batch(step), batch(100 + step, n=8))
+        assert torch.equal(m_fused, m_split)
+    for a, b in zip(fused.state_dict()["actor"].values(), split.state_dict()["actor"].values(), strict=True):
+        assert torch.equal(a, b)
+    for name in ("critic", "critic_target"):
+        for a, b in zip(getattr(fused, name).parameters(), getattr(split, name).parameters(), strict=True):
+            assert torch.equal(a, b)
+    assert torch.equal(fused.log_alpha, split.log_alpha) and split.updates == 4
+
+
+def test_split_update_state_round_trips_and_copies() -> None:
+    """Its noise generator is part of the state (exact resume); a deep copy (the hierarchy's drift
+    reference) gets a helper thread of its own and updates alike."""
+    torch.manual_seed(0)
+    a = SACAgent(OBS, G, A, small_cfg(update_threads=2))
+    a.update_normalizers(batch(0).obs, batch(0).goal)
+    a.update(batch(0))
+    b = SACAgent(OBS, G, A, small_cfg(update_threads=2))
+    b.load_state_dict(a.state_dict())
+    c = copy.deepcopy(a)
+    m = [x.update(batch(1)) for x in (a, b, c)]
+    assert torch.equal(m[0], m[1]) and torch.equal(m[0], m[2])
+    assert len(a.optimizers) == 2  # the critics' Adam and the actor's + temperature's
+
+
+def test_retired_compile_key_loads_saved_configs_and_refuses_requests() -> None:
+    assert small_cfg(compile=False) == small_cfg()  # a run folder's config.yaml from before
+    with pytest.raises(ValueError, match=r"'compile' was removed: torch\.compile of the update was slower"):
+        small_cfg(compile=True)
 
 
 def test_q_value_ranks_actions_in_env_units() -> None:

@@ -5,7 +5,9 @@ defaults) and launch/lgr2.launch.py (its launch arguments): ``NODE_DEFAULTS``. A
 fills a ``GraphChoices`` and ``graph_params`` turns it into each node's parameters, the
 lockstep rule included: lockstep runs the controller without a watchdog (nothing moves
 without a command anyway) pairing each tick with the subgoal of the same stamp; realtime
-keeps the watchdog and answers with the latest subgoal. Pure Python: no rclpy, no torch,
+keeps the watchdog and answers with the latest subgoal; a lockstep perception node reads every
+frame and, with perceived poses, each camera tick waits for its own frame's pose (realtime: the
+newest). Pure Python: no rclpy, no torch,
 so the launch file can import it under ``ros2 launch``.
 """
 
@@ -52,6 +54,8 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "report_every": 10,
         "filter": "none",  # docs/perception.md: the tracker's smaller error bought no successes
         "filter_lead": ws.CONTROL_DT,
+        "image_reliability": "best_effort",  # a RealSense driver's; lockstep: reliable
+        "perception_sync": "latest",  # lockstep: stamp (a pose for every frame)
     },
     "language": {"task": "pick_place", "backend": "rules"},
     "planner": {
@@ -61,6 +65,8 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "poses": "ground_truth",
         "pose_source": "topic",
         "tool_frame": names.TOOL_FRAME,
+        "perception_sync": "latest",
+        "camera_rate_hz": 0.0,
     },
     "controller": {
         "task": "pick_place",
@@ -68,6 +74,8 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "poses": "ground_truth",
         "pose_source": "topic",
         "tool_frame": names.TOOL_FRAME,
+        "perception_sync": "latest",
+        "camera_rate_hz": 0.0,
         "max_speed": LimitConfig.max_speed,
         "max_accel": LimitConfig.max_accel,
         "watchdog_timeout": 0.1,
@@ -137,6 +145,16 @@ _GRIPPER_TOPIC = ParamInfo(
 _SERVO_FRAME = ParamInfo(
     "command_interface servo: the twist's header.frame_id (axes parallel to the world frame)"
 )
+_PERCEPTION_SYNC = ParamInfo(
+    "with perceived poses: latest (the newest joins each tick) or stamp (a tick with a camera frame "
+    "waits for the pose of its own stamp; lockstep)",
+    choices=("latest", "stamp"),
+)
+_CAMERA_RATE = ParamInfo(
+    "with perception_sync stamp: the bridge's camera_rate_hz, which says which ticks have a frame",
+    0.0,
+    100.0,
+)
 _LIFECYCLE = ParamInfo(
     "a managed (lifecycle) node: starts unconfigured, runs only while active (ros2 lifecycle set)"
 )
@@ -200,6 +218,16 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
             choices=("none", "kalman"),
         ),
         "filter_lead": ParamInfo("with filter kalman: how far ahead (s) each tick's estimate is", 0.0, 1.0),
+        "image_reliability": ParamInfo(
+            "the image readers' QoS: best_effort (a RealSense driver's stream) or reliable (every frame "
+            "of the sim bridge: lockstep)",
+            choices=names.IMAGE_RELIABILITIES,
+        ),
+        "perception_sync": ParamInfo(
+            "stamp: a pose stamped with every frame processed (not detected: the episode's newest "
+            "pose, held), for consumers that wait for it (lockstep); latest: detections only",
+            choices=("latest", "stamp"),
+        ),
     },
     "language": {
         "task": _TASK,
@@ -212,6 +240,8 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
         "poses": _POSES_INFO,
         "pose_source": _POSE_SOURCE,
         "tool_frame": _TOOL_FRAME,
+        "perception_sync": _PERCEPTION_SYNC,
+        "camera_rate_hz": _CAMERA_RATE,
     },
     "controller": {
         "task": _TASK,
@@ -219,6 +249,8 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
         "poses": _POSES_INFO,
         "pose_source": _POSE_SOURCE,
         "tool_frame": _TOOL_FRAME,
+        "perception_sync": _PERCEPTION_SYNC,
+        "camera_rate_hz": _CAMERA_RATE,
         "max_speed": ParamInfo(
             "speed limit of the commanded gripper velocity in m/s (live: the next tick obeys it)",
             0.001,
@@ -362,6 +394,23 @@ def controller_sync(mode: str, watchdog_timeout: float, tick_s: float = ws.CONTR
     }
 
 
+def perception_sync(c: GraphChoices, camera_rate_hz: float) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The lockstep rule for perception: (the perception node's, each consumer's parameters).
+
+    On a lockstep sim graph the perception node reads the bridge's reliable images reliably (no
+    frame lost); with perceived poses it also publishes a pose for every frame, and planner and
+    controller wait on each camera tick for the pose of their own stamp (docs/perception.md).
+    Realtime and hardware keep the defaults: best-effort images, the newest pose.
+    """
+    if not (c.perception and c.sim and c.mode == "lockstep"):
+        return {}, {}
+    node: dict[str, Any] = {"image_reliability": "reliable"}
+    if c.poses != "perceived":
+        return node, {}
+    node["perception_sync"] = "stamp"
+    return node, {"perception_sync": "stamp", "camera_rate_hz": float(camera_rate_hz)}
+
+
 def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
     """Node name -> parameters, in start order (evaluate, when there is one, last)."""
     sim_time = {"use_sim_time": c.sim}
@@ -371,6 +420,7 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
     nodes: dict[str, dict[str, Any]] = {}
     interface = {"command_interface": c.command_interface} if c.command_interface != "lgr2" else {}
     managed = {"lifecycle": True} if c.lifecycle else {}
+    perceiving, consuming = perception_sync(c, camera)
     if c.sim:
         nodes["sim_bridge"] = {
             "task": c.task,
@@ -385,11 +435,12 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
             **managed,
         }
     nodes["language"] = {"task": c.task, "backend": c.backend}
-    nodes["planner"] = {"task": c.task, "policy": c.policy, "poses": c.poses, **sim_time}
+    nodes["planner"] = {"task": c.task, "policy": c.policy, "poses": c.poses, **consuming, **sim_time}
     nodes["controller"] = {
         "task": c.task,
         "policy": c.policy,
         "poses": c.poses,
+        **consuming,
         **controller_sync(c.mode, c.watchdog_timeout, TASK_SPECS[c.task].control_dt),
         "rt_priority": c.rt_priority,
         **interface,
@@ -397,7 +448,7 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
         **sim_time,
     }
     if c.perception:
-        nodes["perception"] = {"task": c.task, **sim_time}
+        nodes["perception"] = {"task": c.task, **perceiving, **sim_time}
     if c.evaluate > 0:
         nodes["evaluate"] = {
             "task": c.task,

@@ -10,6 +10,12 @@ poses (what a real arm and a camera give), or a fixed value (the paper's hardwar
 The kitchen's state is in joint space: the arm's joints (/joint_states), the Cartesian target
 its controller holds, the kitchen's device joints and the kettle, each with the measured
 velocities the topics carry (as the environment's observation has them, sensor noise included).
+
+Perceived poses come at the camera rate. ``latest`` joins the newest one to each tick (realtime
+and hardware: the camera runs beside the arm); ``framed`` waits, on a tick that has a camera
+frame (``CameraSchedule``), for the pose stamped with that tick and joins the newest one to the
+other ticks (lockstep: the policy acts on the frame of its own tick, as a real camera at a lower
+rate would give it).
 """
 
 from __future__ import annotations
@@ -93,39 +99,140 @@ def check_task(task: str) -> None:
         )
 
 
+PERCEPTION_SYNCS = ("latest", "stamp")
+
+
+def camera_period_ticks(tick_s: float, camera_rate_hz: float) -> int:
+    """State ticks from one camera frame to the next: the sim bridge's rule, a frame every
+    ``round(tick rate / camera rate)`` ticks (at least every tick); 0 for no camera."""
+    if not camera_rate_hz > 0:
+        return 0
+    return max(1, round((1.0 / tick_s) / camera_rate_hz))
+
+
+class CameraSchedule:
+    """Which state ticks carry a camera frame: every ``period_ticks``-th tick of an episode,
+    counted from its first tick (the sim bridge renders at step 0, p, 2p, ...).
+
+    With a period of 1 every tick has a frame. With a longer one the episode's first stamp must
+    be known (``start``, from /lgr2/episode); until then no tick is taken to have one, so a tick
+    never waits for a frame that is not coming.
+    """
+
+    def __init__(self, period_ticks: int, tick_ns: int) -> None:
+        if period_ticks < 1 or tick_ns < 1:
+            raise ValueError(
+                f"a camera schedule needs a period >= 1 tick and a tick >= 1 ns, got {period_ticks}, "
+                f"{tick_ns}"
+            )
+        self.period_ns = period_ticks * tick_ns
+        self.period_ticks = period_ticks
+        self.start_ns: int | None = None
+
+    def start(self, stamp_ns: int) -> None:
+        self.start_ns = int(stamp_ns)
+
+    def has_frame(self, stamp_ns: int) -> bool:
+        if self.period_ticks == 1:
+            return True
+        if self.start_ns is None or stamp_ns < self.start_ns:
+            return False
+        return (stamp_ns - self.start_ns) % self.period_ns == 0
+
+
 class TickAssembler:
     """Collects per-topic values by stamp; emits one Snapshot per stamp when all are in.
 
     ``synced`` inputs must carry the tick's stamp; ``latest`` inputs (perceived poses at
-    the camera rate) join with whatever value arrived last.
+    the camera rate) join with whatever value arrived last. ``framed`` inputs (perceived poses
+    in lockstep) must carry the tick's stamp on a tick that has a camera frame by ``schedule``,
+    and join with the newest one not after the tick on the others.
     """
 
-    def __init__(self, synced: tuple[str, ...], latest: tuple[str, ...] = ()) -> None:
-        self.synced, self.latest = synced, latest
+    FRAMES_KEPT = 16  # framed values kept per input (ticks wait for at most one frame each)
+
+    def __init__(
+        self,
+        synced: tuple[str, ...],
+        latest: tuple[str, ...] = (),
+        framed: tuple[str, ...] = (),
+        schedule: CameraSchedule | None = None,
+    ) -> None:
+        if framed and schedule is None:
+            raise ValueError(f"framed inputs {framed} need a camera schedule")
+        self.synced, self.latest, self.framed, self.schedule = synced, latest, framed, schedule
         self._pending: dict[int, dict[str, object]] = {}
         self._latest: dict[str, object] = {}
+        self._frames: dict[str, dict[int, object]] = {n: {} for n in framed}
         self.last_stamp = -1
 
     def add(self, name: str, stamp_ns: int, value: object) -> Snapshot | None:
         if name in self.latest:
             self._latest[name] = value
             return None
+        if name in self.framed:
+            return self._add_frame(name, stamp_ns, value)
         if name not in self.synced or stamp_ns < self.last_stamp:
             return None  # an input this task does not use, or an old tick
         # (the newest tick again is a re-send: emitted again, consumers answer it again)
-        slot = self._pending.setdefault(stamp_ns, {})
-        slot[name] = value
-        if len(slot) < len(self.synced) or any(n not in self._latest for n in self.latest):
-            return None
-        del self._pending[stamp_ns]
-        for old in [s for s in self._pending if s < stamp_ns]:
-            del self._pending[old]
-        self.last_stamp = stamp_ns
-        return self._snapshot(stamp_ns, {**self._latest, **slot})
+        self._pending.setdefault(stamp_ns, {})[name] = value
+        return self._complete(stamp_ns)
+
+    def start_episode(self, stamp_ns: int) -> Snapshot | None:
+        """A new episode's first tick: the camera schedule restarts there and framed values
+        of before it (the block was elsewhere) are forgotten; a tick that was waiting for a
+        frame the new schedule does not give completes now."""
+        if self.schedule is not None:
+            self.schedule.start(stamp_ns)
+        for frames in self._frames.values():
+            for old in [s for s in frames if s < stamp_ns]:
+                del frames[old]
+        return self._complete_any()
 
     def reset(self) -> None:
         """Forget pending ticks (after a reset the stamps jump, old halves never complete)."""
         self._pending.clear()
+
+    def _add_frame(self, name: str, stamp_ns: int, value: object) -> Snapshot | None:
+        start = None if self.schedule is None else self.schedule.start_ns
+        if start is not None and stamp_ns < start:
+            return None  # of an episode before this one
+        frames = self._frames[name]
+        frames[stamp_ns] = value
+        for old in sorted(frames)[: -self.FRAMES_KEPT]:
+            del frames[old]
+        return self._complete_any()
+
+    def _framed_value(self, name: str, stamp_ns: int) -> object | None:
+        frames = self._frames[name]
+        if self.schedule is not None and self.schedule.has_frame(stamp_ns):
+            return frames.get(stamp_ns)
+        before = [s for s in frames if s <= stamp_ns]
+        return frames[max(before)] if before else None
+
+    def _complete_any(self) -> Snapshot | None:
+        """The newest pending tick that is complete now (older pending ticks are dropped)."""
+        for stamp in sorted(self._pending, reverse=True):
+            snap = self._complete(stamp)
+            if snap is not None:
+                return snap
+        return None
+
+    def _complete(self, stamp_ns: int) -> Snapshot | None:
+        slot = self._pending.get(stamp_ns)
+        if slot is None or len(slot) < len(self.synced) or any(n not in self._latest for n in self.latest):
+            return None
+        framed = {}
+        for name in self.framed:
+            value = self._framed_value(name, stamp_ns)
+            if value is None:
+                return None
+            framed[name] = value
+        del self._pending[stamp_ns]
+        for old in [s for s in self._pending if s < stamp_ns]:
+            del self._pending[old]
+        self.last_stamp = stamp_ns
+        return self._snapshot(stamp_ns, {**self._latest, **framed, **slot})
 
     @staticmethod
     def _snapshot(stamp_ns: int, v: dict[str, object]) -> Snapshot:

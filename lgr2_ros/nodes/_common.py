@@ -116,6 +116,7 @@ class Lgr2Node(Node):
     QOS_AUDIT_PERIOD = 5.0
     DIAGNOSTICS_PERIOD = 1.0
     REJECTION_WARN_S = 10.0  # the ``input`` part stays WARN this long after a refused input
+    FINALIZED_LINGER_S = 0.5  # a finalized node's services answer on this long, then it exits
 
     def __init__(self, name: str, defaults: dict[str, Any] | None = None) -> None:
         """Declares ``defaults``, or this node's row of the defaults table when not given."""
@@ -391,6 +392,8 @@ def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             rclpy.spin(node)
         else:
             rclpy.spin_until_future_complete(node, managed.finalized)
+            if managed.finalized.done():  # the shutdown's answer leaves before the endpoints go
+                time.sleep(node.FINALIZED_LINGER_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, RuntimeError) as e:

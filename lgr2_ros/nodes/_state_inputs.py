@@ -13,10 +13,18 @@ from tf2_msgs.msg import TFMessage
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_tf_listener, for_topic
-from lgr2_ros.graph.state import Snapshot, TickAssembler, required_inputs
+from lgr2_ros.graph.state import (
+    PERCEPTION_SYNCS,
+    CameraSchedule,
+    Snapshot,
+    TickAssembler,
+    camera_period_ticks,
+    required_inputs,
+)
 from lgr2_ros.graph.tf_tree import FramePoses, Transform
 from lgr2_ros.nodes._common import Lgr2Node
 from lgr2_ros.world.maze_layout import MazeLayout
+from lgr2_ros.world.tasks import spec as task_spec
 
 
 class StateInputs:
@@ -24,6 +32,9 @@ class StateInputs:
 
     ``pose_source`` picks the gripper's pose: ``topic`` (/lgr2/ee_pose) or ``tf`` (world ->
     ``tool_frame`` composed from /tf_static and /tf, at the stamp of each tool transform).
+    With perceived poses the node's ``perception_sync`` parameter (when it declares one) picks how
+    they join a tick: ``latest`` (the newest) or ``stamp`` (a tick with a camera frame, by the
+    node's ``camera_rate_hz`` and /lgr2/episode, waits for the pose of its own stamp).
     """
 
     def __init__(
@@ -41,9 +52,9 @@ class StateInputs:
         if pose_source not in ("topic", "tf"):
             raise ValueError(f"pose_source must be topic or tf, got {pose_source!r}")
         need = required_inputs(task)
-        latest = tuple(n for n in ("object", "bin") if n in need) if poses == "perceived" else ()
-        synced = tuple(n for n in need if n not in latest)
-        self.assembler = TickAssembler(synced, latest)
+        perceived = tuple(n for n in ("object", "bin") if n in need) if poses == "perceived" else ()
+        synced = tuple(n for n in need if n not in perceived)
+        self.assembler = self._assembler(node, task, synced, perceived)
         self.node, self.on_tick, self.on_layout = node, on_tick, on_layout
         obj_topic = names.PERCEIVED_OBJECT_POSE if poses == "perceived" else names.OBJECT_POSE
         bin_topic = names.PERCEIVED_BIN_POSE if poses == "perceived" else names.BIN_POSE
@@ -64,8 +75,38 @@ class StateInputs:
             sub(String, names.MAZE_LAYOUT, self._layout, for_topic(names.MAZE_LAYOUT))
         if "joints" in need:  # the kitchen: joint space
             self._kitchen_inputs()
+        if self.assembler.framed:
+            sub(String, names.EPISODE, self._episode, for_topic(names.EPISODE))
         self.bad_inputs = 0
         node.start_ticking()  # a node with state inputs has a loop: its ``loop`` part shows from the start
+
+    @staticmethod
+    def _assembler(
+        node: Lgr2Node, task: str, synced: tuple[str, ...], perceived: tuple[str, ...]
+    ) -> TickAssembler:
+        sync = str(node.param("perception_sync")) if node.has_parameter("perception_sync") else "latest"
+        if sync not in PERCEPTION_SYNCS:
+            raise ValueError(f"perception_sync must be one of {', '.join(PERCEPTION_SYNCS)}, got {sync!r}")
+        if sync == "latest" or not perceived:
+            return TickAssembler(synced, perceived)
+        tick_s = task_spec(task).control_dt
+        period = camera_period_ticks(tick_s, float(node.param("camera_rate_hz")))
+        if period < 1:
+            raise ValueError(
+                "perception_sync stamp needs the bridge's camera_rate_hz (> 0): which ticks have a frame"
+            )
+        return TickAssembler(synced, framed=perceived, schedule=CameraSchedule(period, round(tick_s * 1e9)))
+
+    def _episode(self, msg: String) -> None:
+        try:
+            stamp = int(data.load_json("episode", msg.data)["stamp_ns"])
+        except (ValueError, KeyError, TypeError) as e:
+            self.node.status("bad_input", f"episode: {e}", level=1)
+            return
+        snap = self.assembler.start_episode(stamp)
+        if snap is not None:
+            self.node.tick()
+            self.on_tick(snap)
 
     def _emit(self, name: str, stamp_ns: int, value: object) -> None:
         snap = self.assembler.add(name, stamp_ns, value)

@@ -53,11 +53,16 @@ STATUS_EVENT = "lifecycle"
 
 
 class Managed(Protocol):
-    """What a managed node gives its ``Lifecycle``: a Node with a status writer and the hooks."""
+    """What a managed node gives its ``Lifecycle``: a Node (these parts of it), a status writer
+    (Lgr2Node.status) and the hooks."""
 
     handle: Any
+    context: Any
     executor: Any
+    default_callback_group: Any
 
+    def get_fully_qualified_name(self) -> str: ...
+    def get_logger(self) -> Any: ...
     def status(self, event: str, message: str = "", level: int = 0, **values: Any) -> None: ...
     def _configure(self) -> None: ...
     def _activate(self) -> None: ...

@@ -10,6 +10,15 @@ Perceived poses carry the image stamp. With ``measure_error`` the node compares 
 with the ground truth of the same stamp (sim only) and reports the running median error on
 /lgr2/status. With ``filter: kalman`` the block's pose is the tracker's (perception.tracker)
 at every state tick instead of the raw detection (docs/perception.md).
+
+``image_reliability`` is the images' reader QoS: ``best_effort`` (a RealSense driver's stream)
+or ``reliable`` (every frame of the sim bridge, whose writers are reliable: lockstep).
+``perception_sync`` ``stamp`` (lockstep, for consumers that wait on each camera tick for its
+pose) publishes a pose stamped with every frame it processes: the detection, or without one the
+episode's newest pose re-stamped (perception.frames; such a frame has no pose on
+/lgr2/perceived/object_detection, and the ``frames`` status counts them); with ``filter:
+kalman`` the tracker's estimate at the frame's tick, once both are in, instead of each tick's
+forecast. ``latest`` publishes detections only (hardware, realtime).
 """
 
 from __future__ import annotations
@@ -21,11 +30,12 @@ from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 from lgr2_msgs_py import convert, data, names
-from lgr2_msgs_py.qos import for_publisher, for_tf_listener, for_topic
-from lgr2_ros.graph.state import TickAssembler
+from lgr2_msgs_py.qos import for_image_reader, for_publisher, for_tf_listener, for_topic
+from lgr2_ros.graph.state import PERCEPTION_SYNCS, TickAssembler, required_inputs
 from lgr2_ros.graph.tf_tree import CameraExtrinsics, Transform
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.perception import PerceptionCore
+from lgr2_ros.perception.frames import FramePairer, FramePoses
 from lgr2_ros.perception.tracker import BlockTracker
 
 FILTERS = ("none", "kalman")
@@ -45,16 +55,27 @@ class Perception(Lgr2Node):
         self.extrinsics = CameraExtrinsics(self.param("extrinsics_source"), fixed)
         self._extrinsics_from: str | None = None
         self.core = PerceptionCore(min_pixels=int(self.param("min_pixels")))
-        self._color: data.Image | None = None
-        self._depth: data.Image | None = None
+        self.sync = str(self.param("perception_sync"))
+        if self.sync not in PERCEPTION_SYNCS:
+            raise ValueError(
+                f"perception_sync must be one of {', '.join(PERCEPTION_SYNCS)}, got {self.sync!r}"
+            )
+        self.pairer = FramePairer()
+        need = required_inputs(str(self.param("task")))
+        self.frame_poses = FramePoses(tuple(n for n in ("object", "bin") if n in need))
+        self._unseen_reported = False
+        # the last frame processed and what went out stamped with it (a re-send gets it again)
+        self._frame_stamp: int | None = None
+        self._frame_sent: list[tuple[object, object]] = []
         self._k: np.ndarray | None = None
         self._truth: dict[str, dict[int, np.ndarray]] = {"object": {}, "bin": {}}
         self._errors: dict[str, list[float]] = {"object": [], "bin": []}
         self._frames = 0
         sub = self.create_subscription
-        sub(Image, names.COLOR_IMAGE, lambda m: self._image("color", m), for_topic(names.COLOR_IMAGE))
-        sub(Image, names.DEPTH_IMAGE, lambda m: self._image("depth", m), for_topic(names.DEPTH_IMAGE))
-        sub(CameraInfo, names.CAMERA_INFO, self._info, for_topic(names.CAMERA_INFO))
+        reliability = str(self.param("image_reliability"))
+        for topic, kind in ((names.COLOR_IMAGE, "color"), (names.DEPTH_IMAGE, "depth")):
+            sub(Image, topic, lambda m, k=kind: self._image(k, m), for_image_reader(topic, reliability))
+        sub(CameraInfo, names.CAMERA_INFO, self._info, for_image_reader(names.CAMERA_INFO, reliability))
         if "tf" in self.extrinsics.order:
             for topic in (names.TF_STATIC, names.TF):
                 sub(TFMessage, topic, self._tf, for_tf_listener(topic))
@@ -115,12 +136,13 @@ class Perception(Lgr2Node):
         except ValueError as e:
             self.status("bad_input", str(e), level=1)
             return
-        if kind == "color":
-            self._color = img
-        else:
-            self._depth = img
-        c, d = self._color, self._depth
-        if c is None or d is None or c.stamp_ns != d.stamp_ns or self._k is None:
+        pair = self.pairer.add(kind, img.stamp_ns, img)
+        if pair is None or self._k is None:
+            return  # (without intrinsics a frame waits for its re-send)
+        c, d = pair
+        if c.stamp_ns == self._frame_stamp:  # a re-sent frame (lockstep): what it gave, again
+            for pub, msg in self._frame_sent:
+                pub.publish(msg)
             return
         used = self.extrinsics.pose(c.frame_id or names.OPTICAL_FRAME)
         if used is None:
@@ -129,25 +151,60 @@ class Perception(Lgr2Node):
         if source != self._extrinsics_from:
             self._extrinsics_from = source
             self.status("extrinsics", f"camera pose of {camera.child!r} from {source}", source=source)
-        self._color = self._depth = None
         try:
             found = self.core.detect(c.pixels, d.pixels, self._k, camera.translation, camera.rotation)
         except ValueError as e:
             self.status("bad_input", str(e), level=1)
             return
+        self._frame_stamp, self._frame_sent = c.stamp_ns, []
         for name, det in found.items():
-            self._publish_detection(name, c.stamp_ns, det.position)
+            if self.sync == "latest":
+                self._publish_detection(name, c.stamp_ns, det.position)
             truth = self._truth[name].get(c.stamp_ns)
             if truth is not None:
                 self._errors[name].append(float(np.linalg.norm(det.position - truth)))
+        if self.sync == "stamp":
+            self._publish_frame(c.stamp_ns, {n: det.position for n, det in found.items()})
         self._frames += 1
-        if self._frames % int(self.param("report_every")) == 0 and any(self._errors.values()):
+        self._report()
+
+    def _report(self) -> None:
+        if self._frames % int(self.param("report_every")) != 0:
+            return
+        held = {f"{n}_held_frames": v for n, v in self.frame_poses.held_frames.items()}
+        if any(self._errors.values()):
             med = {f"{n}_error_m": f"{np.median(e):.4f}" for n, e in self._errors.items() if e}
             self.status(
                 "error_vs_ground_truth",
                 ", ".join(f"{k} {v}" for k, v in med.items()),
                 frames=self._frames,
                 **med,
+                **(held if self.sync == "stamp" else {}),
+            )
+        elif self.sync == "stamp":
+            self.status("frames", f"{self._frames} frames", log=False, frames=self._frames, **held)
+
+    def _publish_frame(self, stamp_ns: int, found: dict[str, np.ndarray]) -> None:
+        """perception_sync stamp: a pose stamped with this frame for every object seen this
+        episode; a frame before the first sight of one publishes nothing for it (the tick waits
+        for the bridge's re-send), reported once an episode."""
+        poses = self.frame_poses.frame(stamp_ns, found)
+        for name, fp in poses.items():
+            if not fp.held:
+                self._publish_detection(name, stamp_ns, fp.position)
+            elif name == "object" and self.tracker is not None:
+                self._frame_due.add(stamp_ns)  # the filter's prediction for this frame's tick
+                self._publish_frame_estimate()
+            else:
+                self._send(self.pubs[name], convert.pose_to_msg(data.Pose(stamp_ns, fp.position)), stamp_ns)
+        unseen = [n for n in self.frame_poses.objects if n not in poses]
+        if unseen and not self._unseen_reported:
+            self._unseen_reported = True
+            self.status(
+                "no_estimate",
+                f"{', '.join(unseen)} not seen yet this episode: no pose for frame {stamp_ns}",
+                level=1,
+                stamp_ns=stamp_ns,
             )
 
     # -- the block tracker (filter: kalman) -------------------------------------------------------
@@ -161,7 +218,10 @@ class Perception(Lgr2Node):
             raise ValueError(f"filter must be one of {', '.join(FILTERS)}, got {self.filter!r}")
         self.lead_s = float(self.param("filter_lead"))
         self.tracker: BlockTracker | None = None
+        self._frame_due: set[int] = set()  # stamp sync: frames whose tick's estimate is not out yet
         if self.filter != "kalman":
+            if self.sync == "stamp":  # held-over poses are of this episode only
+                sub(String, names.EPISODE, self._episode, for_topic(names.EPISODE))
             return
         self.tracker = BlockTracker()
         self._tick_inputs = TickAssembler(("ee", "fingers"))
@@ -174,15 +234,25 @@ class Perception(Lgr2Node):
         sub(JointState, names.GRIPPER_STATE, self._fingers, for_topic(names.GRIPPER_STATE))
         sub(String, names.EPISODE, self._episode, for_topic(names.EPISODE))
 
+    def _send(self, pub, msg, stamp_ns: int) -> None:
+        """Publish; kept for a re-send of the frame when stamped with the last frame."""
+        pub.publish(msg)
+        if stamp_ns == self._frame_stamp:
+            self._frame_sent.append((pub, msg))
+
     def _publish_detection(self, name: str, stamp_ns: int, position: np.ndarray) -> None:
         msg = convert.pose_to_msg(data.Pose(stamp_ns, position))
         if name == "object":
-            self.pubs["detection"].publish(msg)
+            self._send(self.pubs["detection"], msg, stamp_ns)
         if name != "object" or self.tracker is None:
-            self.pubs[name].publish(msg)
+            self._send(self.pubs[name], msg, stamp_ns)
             return
         self.tracker.measure(stamp_ns, position)
-        self._publish_estimate()
+        if self.sync == "stamp":
+            self._frame_due.add(stamp_ns)
+            self._publish_frame_estimate()
+        else:
+            self._publish_estimate()
 
     def _ee(self, msg: PoseStamped) -> None:
         try:
@@ -204,27 +274,46 @@ class Perception(Lgr2Node):
         snap = self._tick_inputs.add(name, stamp_ns, value)
         if snap is not None and self.tracker is not None and snap.fingers is not None:
             self.tracker.tick(snap.stamp_ns, snap.ee, snap.fingers)
-            self._publish_estimate()
+            if self.sync == "stamp":
+                self._publish_frame_estimate()
+            else:
+                self._publish_estimate()
 
     def _episode(self, msg: String) -> None:
         """A reset put the block somewhere else: the track starts again from its detections."""
         if self.tracker is not None:
             self.tracker.reset()
-        self._tick_inputs.reset()
+            self._tick_inputs.reset()
+        self.frame_poses.reset()
+        self.pairer.reset()
+        self._frame_stamp, self._frame_sent = None, []
+        self._frame_due.clear()
+        self._unseen_reported = False
 
-    def _publish_estimate(self) -> None:
-        est = self.tracker.estimate(self.lead_s) if self.tracker is not None else None
+    def _publish_frame_estimate(self) -> None:
+        """Stamp sync: the tracker's estimate at a processed frame's tick, once the tracker has
+        that tick (frame and state arrive in either order); frames it has passed are dropped."""
+        est = self.tracker.estimate(0.0) if self.tracker is not None else None
+        if est is None or not self._frame_due or min(self._frame_due) > est.stamp_ns:
+            return
+        if est.stamp_ns in self._frame_due:
+            self._publish_estimate(0.0)
+        self._frame_due = {s for s in self._frame_due if s > est.stamp_ns}
+
+    def _publish_estimate(self, lead_s: float | None = None) -> None:
+        lead = self.lead_s if lead_s is None else lead_s
+        est = self.tracker.estimate(lead) if self.tracker is not None else None
         if est is None:
             return
         pose = convert.pose_to_msg(data.Pose(est.stamp_ns, est.position))
-        self.pubs["object"].publish(pose)
+        self._send(self.pubs["object"], pose, est.stamp_ns)
         cov = np.zeros((6, 6))
         cov[:3, :3] = est.covariance
         cov[3:, 3:] = np.eye(3) * UNKNOWN_ROTATION_VARIANCE
         m = PoseWithCovarianceStamped(header=pose.header)
         m.pose.pose = pose.pose
         m.pose.covariance = [float(v) for v in cov.reshape(-1)]
-        self.pubs["cov"].publish(m)
+        self._send(self.pubs["cov"], m, est.stamp_ns)
 
 
 def main(args: list[str] | None = None) -> int:

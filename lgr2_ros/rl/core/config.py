@@ -81,7 +81,6 @@ class Config:
     bf16: bool | str = "auto"  # True, False, or "auto": on where the CPU has bf16 units (use_bf16)
     update_mode: str = "fused"  # "fused": one backward + one optimizer step; "sequential": textbook SAC order
     optimizer_impl: str = "fused"  # torch Adam implementation: "fused", "foreach" or "single"
-    compile: bool = False
     # both cores (docs/learning.md, "Both cores"): 2 runs the fused update's critic and actor halves on
     # two threads; overlap collects the next cycle's episodes in a thread while this cycle's updates run
     update_threads: int = 1
@@ -132,6 +131,16 @@ PRESETS: dict[str, dict] = {
     },
 }
 
+
+# Keys no longer in the Config: (the value saved run folders hold, why it went). A saved config.yaml
+# still loads; asking for anything else is refused with the reason.
+RETIRED: dict[str, tuple[Any, str]] = {
+    "compile": (
+        False,
+        "torch.compile of the update was slower than eager on every CPU measured, with every setting "
+        "tried (docs/learning.md, 'A cheaper update')",
+    ),
+}
 
 # Smallest admissible value of the numeric keys that count or divide something.
 AT_LEAST: dict[str, float] = {
@@ -219,6 +228,9 @@ def make_config(preset: str = "cpu", overrides: dict | None = None) -> Config:
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}")
     values = {**PRESETS[preset], **(overrides or {}), "preset": preset}
+    for key, (saved, why) in RETIRED.items():
+        if key in values and values.pop(key) != saved:
+            raise ValueError(f"config key {key!r} was removed: {why}")
     known = [f.name for f in dataclasses.fields(Config)]
     unknown = sorted(set(values) - set(known))
     if unknown:

@@ -9,12 +9,11 @@ before this step's critic update, a one-step lag that costs nothing measurable).
 critic), kept for comparison. Metrics stay torch tensors: nothing in the update calls
 ``.item()``, so there is no host sync per step.
 
-``update_threads: 2`` runs the fused update's two halves at once: the critic half (TD target,
-critic loss, its Adam step, the targets) on the calling thread and the actor half (actor + BC
-loss, temperature loss, their Adam step) on a helper thread. Each half reads the other's
-networks from a copy taken before the step, so the arithmetic is the fused update's (the same
-one-step lag); what differs is the noise, which each half draws from its own generator (kept
-in the state) instead of torch's global one.
+``update_threads: 2`` runs the fused update's two halves at once: the critic half (critic loss,
+its Adam step) on the calling thread and the TD target's next actions and the actor half (actor
++ BC loss, temperature loss, their Adam step) on a helper thread. The arithmetic is the fused
+update's (the same one-step lag); what differs is where the noise comes from: a generator of
+the agent's own (kept in its state) instead of torch's global one.
 """
 
 from __future__ import annotations
@@ -49,6 +48,11 @@ def _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction) -> t
             bc_fraction,
         ]
     )
+
+
+def _td_loss(q: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """Half the squared TD error, mean over the batch, summed over the critics."""
+    return 0.5 * (q - y).pow(2).mean(1).sum()
 
 
 def _adam(params, lrs: list[float], impl: str) -> torch.optim.Adam:
@@ -176,8 +180,7 @@ class SACAgent(Acting):
         if return_low is not None:
             self.target_low = float(return_low)
         self.updates = 0
-        self._bf16 = cfg.use_bf16  # probed once: torch.compile cannot trace the hardware query
-        self._fused_losses = torch.compile(self._losses) if cfg.compile else self._losses
+        self._bf16 = cfg.use_bf16  # the hardware probe once, not per update
         if cfg.update_threads == 2:
             self._split = _SplitUpdate(self)
 
@@ -216,24 +219,32 @@ class SACAgent(Acting):
         discount = self.cfg.gamma * torch.from_numpy(np.concatenate(ones).astype(np.float32))
         return cat("obs"), cat("goal"), act, cat("reward"), cat("next_obs"), discount
 
+    @torch.no_grad()
+    def _next_action(
+        self, nx: torch.Tensor, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(a' ~ pi(s'), log pi(a' | s')) for the TD target."""
+        na, nlogp, _ = self.actor(nx, generator)
+        return na, nlogp
+
     def _target_q(
         self,
         nx: torch.Tensor,
         reward: torch.Tensor,
         discount: torch.Tensor,
         alpha: torch.Tensor,
-        actor: TanhGaussianActor | None = None,
-        generator: torch.Generator | None = None,
+        next_action: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> torch.Tensor:
+        """TD targets; ``next_action`` when it was drawn elsewhere (the split update's helper thread)."""
         with torch.no_grad():
-            na, nlogp, _ = (self.actor if actor is None else actor)(nx, generator)
+            na, nlogp = self._next_action(nx) if next_action is None else next_action
             tq = self.critic_target(nx, na).min(0).values.float() - alpha * nlogp.float()
             y = reward + discount * tq
             return y.clamp(self.target_low, 0.0) if self.cfg.clip_target else y
 
     def _critic_loss(self, x, act, y) -> tuple[torch.Tensor, torch.Tensor]:
         q = self.critic(x, act).float()
-        return 0.5 * (q - y).pow(2).mean(1).sum(), q
+        return _td_loss(q, y), q
 
     def _actor_loss(self, x, act, q_demo, alpha, n_demo: int, critic=None, generator=None):
         """``q_demo``: the critics' Q of the demonstrated actions on the last ``n_demo`` rows (the
@@ -280,7 +291,7 @@ class SACAgent(Acting):
         if self._split is not None:
             metrics = self._split.step(obs, goal, act, reward, next_obs, discount, n_demo)
         elif self.cfg.update_mode == "fused":
-            total, metrics = self._fused_losses(obs, goal, act, reward, next_obs, discount, n_demo)
+            total, metrics = self._losses(obs, goal, act, reward, next_obs, discount, n_demo)
             opt = self.optimizers[0]
             opt.zero_grad(set_to_none=True)
             total.backward()
@@ -328,7 +339,7 @@ class SACAgent(Acting):
             "obs_norm": self.obs_norm.state_dict(),
             "goal_norm": self.goal_norm.state_dict(),
             "updates": self.updates,
-            **({"generators": self._split.generator_states()} if self._split is not None else {}),
+            **({"split_generator": self._split.generator.get_state()} if self._split is not None else {}),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -343,65 +354,54 @@ class SACAgent(Acting):
         self.goal_norm.load_state_dict(state["goal_norm"])
         self.updates = int(state["updates"])
         if self._split is not None:
-            self._split.load_generator_states(state["generators"])
+            self._split.generator.set_state(state["split_generator"])
 
 
 class _SplitUpdate:
-    """The fused update on two threads (``update_threads: 2``): the critic half here, the actor half
-    on one helper thread. Before each step both read-only copies (the actor for the TD target, the
-    critics for the actor's Q and the Q-filter) are refreshed while neither half runs, so each half
-    sees the other's networks from before the step, as the fused update does."""
+    """The fused update on two threads (``update_threads: 2``). A helper thread draws the TD
+    target's next actions, then takes the actor half (actor + BC + temperature losses, their Adam
+    step) against a copy of the critics refreshed before the step; meanwhile this thread runs the
+    critics on the batch, builds the target once the next actions are there and takes the critic
+    half (their Adam step). Both halves see each other's networks from before the step, as the
+    fused update does, and the helper draws the noise in the fused update's order (next actions,
+    then the actor's) from a generator of its own, so given the same noise the numbers are equal."""
 
     def __init__(self, agent: SACAgent) -> None:
         self.agent = agent
-        self.actor_view = copy.deepcopy(agent.actor).requires_grad_(False)
         self.critic_view = copy.deepcopy(agent.critic).requires_grad_(False)
-        self._pairs = [
-            (list(self.actor_view.parameters()), list(agent.actor.parameters())),
-            (list(self.critic_view.parameters()), list(agent.critic.parameters())),
-        ]
-        # noise for the TD target (this thread) and for the actor loss (the helper), seeded from
-        # torch's global stream so that torch.manual_seed still fixes the run
-        seeds = torch.randint(0, 2**62, (2,)).tolist()
-        self.generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
+        self._pair = (list(self.critic_view.parameters()), list(agent.critic.parameters()))
+        # seeded from torch's global stream, so that torch.manual_seed still fixes the run
+        self.generator = torch.Generator().manual_seed(int(torch.randint(0, 2**62, ()).item()))
         self._pool: ThreadPoolExecutor | None = None
 
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_pool": None}  # a deep copy gets its own helper thread when it updates
-
-    def generator_states(self) -> list[torch.Tensor]:
-        return [g.get_state() for g in self.generators]
-
-    def load_generator_states(self, states: list[torch.Tensor]) -> None:
-        for g, st in zip(self.generators, states, strict=True):
-            g.set_state(st)
 
     def step(self, obs, goal, act, reward, next_obs, discount, n_demo: int) -> torch.Tensor:
         ag = self.agent
         if self._pool is None:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="sac-actor-half")
         with torch.no_grad():
-            for view, live in self._pairs:
-                torch._foreach_copy_(view, live)
+            torch._foreach_copy_(*self._pair)
         alpha = ag.log_alpha.detach().exp()
         x, nx = ag.inputs(obs, goal), ag.inputs(next_obs, goal)
+        next_action = self._pool.submit(self._next_action, nx)  # the helper runs these two in order
         actor_half = self._pool.submit(self._actor_half, x, act, alpha, n_demo)
         try:
-            critic_loss, q = self._critic_half(x, nx, act, reward, discount, alpha)
+            with ag._autocast():
+                q = ag.critic(x, act).float()
+                critic_loss = _td_loss(q, ag._target_q(nx, reward, discount, alpha, next_action.result()))
+            opt = ag.optimizers[0]
+            opt.zero_grad(set_to_none=True)
+            critic_loss.backward()
+            opt.step()
         finally:
             actor_loss, logp, bc_loss, bc_fraction = actor_half.result()
         return _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction)
 
-    def _critic_half(self, x, nx, act, reward, discount, alpha):
-        ag = self.agent
-        with ag._autocast():
-            y = ag._target_q(nx, reward, discount, alpha, self.actor_view, self.generators[0])
-            critic_loss, q = ag._critic_loss(x, act, y)
-        opt = ag.optimizers[0]
-        opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        opt.step()
-        return critic_loss, q
+    def _next_action(self, nx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        with self.agent._autocast():
+            return self.agent._next_action(nx, self.generator)
 
     def _actor_half(self, x, act, alpha, n_demo: int):
         ag = self.agent
@@ -412,7 +412,7 @@ class _SplitUpdate:
                 with torch.no_grad():
                     q_demo = self.critic_view(x[d], act[d]).float()
             actor_loss, logp, bc_loss, bc_fraction = ag._actor_loss(
-                x, act, q_demo, alpha, n_demo, self.critic_view, self.generators[1]
+                x, act, q_demo, alpha, n_demo, self.critic_view, self.generator
             )
             total = actor_loss + ag._alpha_loss(logp) if ag.cfg.learn_alpha else actor_loss
         opt = ag.optimizers[1]

@@ -9,15 +9,20 @@ twice per round: at its default threading (ours: the cpu preset's threads; SB3 b
 thread count and at torch's default; SBX: XLA's default pool) and at one core (torch at one
 thread and every thread of the process pinned to one CPU, the only limit XLA obeys: it ignores
 its intra-op thread flags). Each block reports its process CPU time per wall time, which shows
-the one-core limit held (<= 1). The update micro-benchmark times one update per configuration
-on real replay batches (again alternating, medians) and divides the analytic FLOP count of an
-update (``sac.update_flops``) by the time.
+the one-core limit held (<= 1). Ours is also timed on both cores (docs/learning.md, "Both
+cores"): ``ours_split`` with the update's critic and actor halves on two threads
+(``update_threads: 2``), ``ours_overlap`` with that and the next block's episodes collected in a
+thread meanwhile (``overlap: true``); ``ratio_vs_sbx`` divides the best of ours at default
+threading (``ratio_vs_sbx_ours`` names which) by SBX's. The update micro-benchmark times one update
+per configuration on real replay batches (again alternating, medians) and divides the analytic
+FLOP count of an update (``sac.update_flops``) by the time.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import os
 import platform
 import time
@@ -38,6 +43,7 @@ from lgr2_ros.rl.core.config import bf16_hardware, make_config
 from lgr2_ros.rl.core.networks import EnsembleCritic
 from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.rl.core.sac import SACAgent, update_flops
+from lgr2_ros.rl.training.collector import Block, Collector
 
 HIDDEN, LAYERS, BATCH = 256, 3, 256
 SBX_HINT = "pip install lgr2_ros[sbx]"  # setup.py's extras_require["sbx"]: sbx-rl 0.28 on jax 0.4.38
@@ -62,6 +68,8 @@ ABLATION: list[tuple[str, dict]] = [
         {"update_mode": "fused", "optimizer_impl": "fused", "bf16": True},
     ),
 ]
+# Not a step of the one-core ablation: the shipped update's critic and actor halves on two threads.
+SPLIT = ("the shipped update, its two halves on two threads (update_threads 2)", {"update_threads": 2})
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,10 +93,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-one-core", action="store_true", help="skip the one-core blocks (each learner pinned to one CPU)"
     )
     parser.add_argument(
+        "--no-both-cores", action="store_true", help="skip ours on both cores (update_threads 2, overlap)"
+    )
+    parser.add_argument(
         "--core", type=int, default=None, help="CPU for the one-core blocks (default: the first allowed)"
     )
     parser.add_argument("--no-ablation", action="store_true", help="skip the per-optimisation ablation")
-    parser.add_argument("--compile", action="store_true", help="also time torch.compile of the fused losses")
     parser.add_argument("--out", default=None, help="also write the JSON to this file")
 
 
@@ -114,6 +124,33 @@ def _ours_block(algo: SACHER, env, episodes: int, first_seed: int) -> tuple[floa
     algo.update(steps)
     t2, c2 = time.perf_counter(), time.process_time()
     return steps / (t2 - t0), steps / (c2 - c0), steps / (t2 - t1)
+
+
+class _Overlapped:
+    """Ours with collection overlapped (the trainer's overlapped cycle, without its bookkeeping): a
+    block stores the episodes collected during the previous one and updates on them while the
+    collector gathers the next block's."""
+
+    def __init__(self, algo: SACHER, env, episodes: int, first_seed: int) -> None:
+        cfg = dataclasses.replace(algo.cfg, episodes_per_cycle=episodes, warmup_steps=0)
+        self.algo, self.collector = algo, Collector(algo, env, cfg, first_seed)
+        self.steps = self.episodes = 0
+        self.pending: Block = self.collector.collect_now(0, 0)  # the first block: before timing
+
+    def block(self) -> tuple[float, float, float]:
+        """(steps/s wall, steps/s of process CPU time, updates/s wall), as ``_ours_block``."""
+        t0, c0 = time.perf_counter(), time.process_time()
+        steps = 0
+        for ep, _ in self.pending:
+            self.algo.store_episode(ep)
+            steps += ep.steps
+        self.steps, self.episodes = self.steps + steps, self.episodes + len(self.pending)
+        self.collector.start(self.steps, self.episodes)
+        t1 = time.perf_counter()
+        self.algo.update(steps)
+        self.pending = self.collector.wait()
+        t2, c2 = time.perf_counter(), time.process_time()
+        return steps / (t2 - t0), steps / (c2 - c0), steps / (t2 - t1)
 
 
 def _timed(learn: Callable[[int], None], steps: int) -> tuple[float, float]:
@@ -276,6 +313,13 @@ def run(args: argparse.Namespace) -> int:
     for i in range(2):  # fill the buffer and normalisers; not timed
         ours.collect_episode(env, 10_000 + i, random_actions=True)
     ours.update(20)
+    both: SACHER | None = None  # ours on both cores: the update's halves on two threads
+    if not args.no_both_cores:
+        both = SACHER(env, args.task, _bench_cfg(threads=cfg.threads, **SPLIT[1]), seed=0)
+        for i in range(2):
+            both.collect_episode(env, 10_000 + i, random_actions=True)
+        both.update(20)
+        overlapped = _Overlapped(both, env, args.block_episodes, 30_000)
     sb3 = None
     if not args.no_sb3:
         sb3 = _make_sb3(args.task, seed=0)
@@ -296,7 +340,11 @@ def run(args: argparse.Namespace) -> int:
     ours_extra: dict[str, list[tuple[float, float]]] = {}  # block -> (steps/s of CPU time, updates/s)
 
     def ours_block(name: str) -> tuple[float, float]:
-        rate, cpu_rate, upd = _ours_block(ours, env, args.block_episodes, next(seeds))
+        learner = both if name == "ours_split" else ours
+        if name == "ours_overlap":
+            rate, cpu_rate, upd = overlapped.block()
+        else:
+            rate, cpu_rate, upd = _ours_block(learner, env, args.block_episodes, next(seeds))
         ours_extra.setdefault(name, []).append((cpu_rate, upd))
         return rate, rate / cpu_rate
 
@@ -307,13 +355,16 @@ def run(args: argparse.Namespace) -> int:
     blocks: dict[str, tuple[Callable[[str], tuple[float, float]], int, int | None]] = {
         "ours": (ours_block, cfg.threads, None)
     }
+    if both is not None:
+        blocks["ours_split"] = (ours_block, cfg.threads, None)
+        blocks["ours_overlap"] = (ours_block, cfg.threads, None)
     if sb3 is not None:
         blocks["sb3"] = (sb3_like(sb3), cfg.threads, None)
         blocks["sb3_default"] = (sb3_like(sb3), default_threads, None)
     if sbx_model is not None:
         blocks["sbx"] = (sb3_like(sbx_model), default_threads, None)
     if core is not None:
-        for name in [n for n in blocks if n != "sb3_default"]:
+        for name in [n for n in blocks if n in ("ours", "sb3", "sbx")]:
             blocks[f"{name}_1core"] = (blocks[name][0], 1, core)
     rates: dict[str, list[float]] = {name: [] for name in blocks}
     cpu_per_wall: dict[str, list[float]] = {name: [] for name in blocks}
@@ -327,6 +378,7 @@ def run(args: argparse.Namespace) -> int:
     ours_rates, sb3_rates = rates["ours"], rates.get("sb3", [])
     ours_cpu_rates = [c for c, _ in ours_extra["ours"]]
     ours_update_rates = [u for _, u in ours_extra["ours"]]
+    ours_updates = {name: [u for _, u in v] for name, v in ours_extra.items()}  # updates/s wall per block
     sb3_cpu_rates = [r / c for r, c in zip(sb3_rates, cpu_per_wall.get("sb3", []), strict=True)]
     sb3_default_rates = rates.get("sb3_default", [])
 
@@ -335,9 +387,8 @@ def run(args: argparse.Namespace) -> int:
     batches = [ours.replay.sample(BATCH, np.random.default_rng(i)) for i in range(16)]
     ship = len(ABLATION) - (1 if make_config("cpu").use_bf16 else 2)
     variants = ABLATION if not args.no_ablation else [ABLATION[ship]]
-    if args.compile:
-        compiled = {**ABLATION[ship][1], "compile": True}
-        variants = [*variants, ("+ torch.compile of the fused losses", compiled)]
+    if both is not None:
+        variants = [*variants, (SPLIT[0], {**ABLATION[ship][1], **SPLIT[1]})]
     agents = []
     for _, overrides in variants:
         agent = SACAgent(obs_dim, goal_dim, act_dim, _bench_cfg(threads=cfg.threads, **overrides))
@@ -373,11 +424,26 @@ def run(args: argparse.Namespace) -> int:
             return None
         return round(float(np.median(rates[a]) / np.median(rates[b])), 2)
 
+    # ours at default threading, the best of the serial loop and the two both-core modes
+    best = max(("ours", "ours_split", "ours_overlap"), key=lambda n: med(n) or 0.0)
     comparison = {
         "sbx": sbx_note,
         "sbx_steps_per_s": med("sbx"),
         "sbx_steps_per_s_blocks": [round(x, 1) for x in rates.get("sbx", [])],
-        "ratio_vs_sbx": ratio("ours", "sbx"),
+        "ratio_vs_sbx": ratio(best, "sbx"),
+        "ratio_vs_sbx_ours": best,
+        "ratio_vs_sbx_serial": ratio("ours", "sbx"),
+        **{
+            key: value
+            for name in ("ours_split", "ours_overlap")
+            for key, value in (
+                (f"{name}_steps_per_s", med(name)),
+                (f"{name}_steps_per_s_blocks", [round(x, 1) for x in rates.get(name, [])]),
+                (f"{name}_cpu_per_wall", med(name, cpu_per_wall, 2)),
+                (f"{name}_updates_per_s", med(name, ours_updates)),
+                (f"ratio_{name}_vs_ours", ratio(name, "ours")),
+            )
+        },
         # process CPU time per wall time of each block (median): > 1 means more than one core was busy
         "ours_cpu_per_wall": med("ours", cpu_per_wall, 2),
         "sb3_cpu_per_wall": med("sb3", cpu_per_wall, 2),
