@@ -175,7 +175,10 @@ def test_span_and_spec_names(hc) -> None:
     assert hc.spec_name(hc.sweep.method_dir(spec)) == spec and hc.spec_name("hac") == "hac"
 
 
-GRIDS = sorted(p.parent.name for p in (ROOT / "results").glob("*/tables.md"))
+# a comparison grid's folder: its summary and the tables made from it (other results have tables too)
+GRIDS = sorted(
+    p.parent.name for p in (ROOT / "results").glob("*/tables.md") if (p.parent / "summary.csv").is_file()
+)
 
 
 @pytest.mark.parametrize("name", GRIDS)

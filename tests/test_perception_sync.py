@@ -176,3 +176,37 @@ def test_lockstep_perception_reads_every_frame_and_syncs_perceived_poses() -> No
     assert "image_reliability" not in real["perception"] and "perception_sync" not in real["controller"]
     default_rate = graph_params(GraphChoices(mode="lockstep", perception=True, poses="perceived"))
     assert default_rate["controller"]["camera_rate_hz"] == default_rate["sim_bridge"]["camera_rate_hz"] > 0
+
+
+def test_the_error_tool_measures_the_pose_a_stamp_synced_consumer_used() -> None:
+    """Detections of a moving block recorded a tick after their tick: a consumer joining the
+    newest one acts on the previous frame, one waiting for its own stamp on the exact one."""
+    from lgr2_ros.bagio import perception_error as pe
+
+    dt, wall, n = 40_000_000, 10_000_000, 40
+    block = np.array([1.3, 0.7, 0.42])
+
+    def truth(i: int) -> np.ndarray:
+        return block + np.array([0.05 * i * 0.04, 0.0, 0.0])  # 2 mm a tick
+
+    rows = [(i * wall, i * dt, truth(i)) for i in range(n)]
+    det = pe.Stream.of([(i * wall + wall + 1, i * dt, truth(i)) for i in range(0, n, 2)], 3)
+    log = pe.PerceptionLog(
+        ee=pe.Stream.of([(r, s, v + 0.5) for r, s, v in rows], 3),
+        fingers=pe.Stream.of([(r, s, np.array([0.045, 0.045])) for r, s, _ in rows], 2),
+        truth={"object": pe.Stream.of(rows, 3), "bin": pe.empty_stream(3)},
+        perceived={"object": det, "bin": pe.empty_stream(3)},
+        detections={"object": det, "bin": pe.empty_stream(3)},
+        camera_stamps=np.arange(0, n, 2, dtype=np.int64) * dt,  # a frame every other tick
+        windows=[(0, 0, (n - 1) * dt)],
+    )
+    latest = pe.in_force_errors(log, "object")
+    stamp = pe.in_force_errors(log, "object", sync="stamp")
+    assert latest["age"]["all"]["median_ms"] > 40.0 and latest["all"]["norm_median_mm"] > 2.0
+    assert stamp["without_estimate"] == 0 and stamp["ticks"] == n
+    # camera ticks: their own frame (age 0); the others: the frame one tick before (2 mm off)
+    assert stamp["age"]["all"]["median_ms"] == pytest.approx(20.0)
+    assert stamp["age"]["all"]["p95_ms"] == pytest.approx(40.0)
+    assert stamp["all"]["norm_p95_mm"] == pytest.approx(2.0, abs=1e-6)
+    with pytest.raises(ValueError, match="sync"):
+        pe.in_force_errors(log, "object", sync="newest")

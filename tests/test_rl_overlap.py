@@ -115,3 +115,15 @@ def test_overlap_is_refused_where_it_cannot_run(tmp_path: Path) -> None:
         tiny(300, update_threads=3)
     with pytest.raises(ValueError, match="needs update_mode fused"):
         tiny(300, update_mode="sequential")
+
+
+def test_split_update_serves_the_hierarchies(tmp_path: Path) -> None:
+    """update_threads 2 is the SAC agent's: both levels of LGR2 split their updates, and the drift
+    probe's deep copy of the lower level (a helper thread of its own) keeps working."""
+    cfg = tiny(300, overlap=False, extra={"drift_every": 2})
+    t = Trainer("easy_maze", "lgr2", 0, cfg, tmp_path, progress=False, tensorboard=False)
+    t.train()
+    assert t.counters["steps"] >= 300 and t.algo.low.updates > 0 and t.algo.high.updates > 0
+    assert len(t.algo.low.optimizers) == len(t.algo.high.optimizers) == 2
+    assert t.algo.drift_reference is not None and t.algo.drift_reference._split is not None
+    t.close()

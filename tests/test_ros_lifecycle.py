@@ -8,11 +8,14 @@ out while not active, the zero-motion stop on deactivate), and a bringup evaluat
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
 import threading
 import time
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -36,9 +39,15 @@ def probe():
 
 
 def _state(probe: Probe, node: str) -> str:
+    return _state_within(probe, node, 60.0)
+
+
+def _state_within(probe: Probe, node: str, timeout: float) -> str:
     from lifecycle_msgs.srv import GetState
 
-    return _call(probe, GetState, f"/{node}/get_state", GetState.Request(), timeout=60).current_state.label
+    return _call(
+        probe, GetState, f"/{node}/get_state", GetState.Request(), timeout=timeout
+    ).current_state.label
 
 
 def _change(probe: Probe, node: str, transition: str) -> bool:
@@ -241,6 +250,43 @@ def test_a_managed_lockstep_evaluation_through_bringup(tmp_path) -> None:
     assert "lifecycle" not in logs["planner"]
 
 
+def _children(pid: int) -> dict[str, int]:
+    """Node name -> pid of the node processes ``pid`` started (python -m lgr2_ros.nodes.NAME)."""
+    out = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            args = (stat.parent / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):  # gone meanwhile
+            continue
+        if ppid == pid and b"-m" in args:
+            module = args[args.index(b"-m") + 1].decode()
+            out[module.rsplit(".", 1)[-1]] = int(stat.parent.name)
+    return out
+
+
+def test_bringup_drives_a_respawned_managed_node_to_active_again(probe, procs) -> None:
+    bringup = procs.start(
+        "bringup",
+        [sys.executable, "-m", "lgr2_ros.cli", "bringup", "--task", "pick_place", "--lifecycle"],
+    )
+
+    def state(node: str) -> str | None:
+        try:
+            return _state_within(probe, node, 5.0)
+        except AssertionError:  # not (yet, or no longer) answering
+            return None
+
+    wait_for(lambda: state("controller") == "active" and state("sim_bridge") == "active", 90, "both active")
+    first = _children(bringup.pid)["controller"]
+    os.kill(first, signal.SIGKILL)
+    wait_for(lambda: _children(bringup.pid).get("controller", first) != first, 30, "the respawn")
+    wait_for(lambda: state("controller") == "active", 90, "the respawned controller active")
+    log = procs.log("bringup")  # the nodes' logs too (no --log-dir)
+    assert log.count("[controller]: lifecycle: activate done") == 2 and "refused" not in log
+    assert "controller respawned" in log and bringup.poll() is None
+
+
 def test_lifecycle_goes_to_the_bridge_and_the_controller_only() -> None:
     managed = _bringup_params("--lifecycle")
     assert {n for n, p in managed.items() if p.get("lifecycle")} == {"sim_bridge", "controller"}
@@ -261,8 +307,8 @@ def test_the_launch_file_drives_managed_nodes_to_active(monkeypatch) -> None:
         "launch_ros.events": (),
         "launch_ros.events.lifecycle": ("ChangeState",),
     }
-    for name, classes in stand_ins.items():
-        mod = sys.modules.get(name) or types.ModuleType(name)
+    for name, classes in stand_ins.items():  # the two action modules are _load_launch_file's stand-ins
+        mod = sys.modules[name] if name.endswith(".actions") else types.ModuleType(name)
         for cls in classes:
             setattr(mod, cls, type(cls, (_Recorded,), {}))
         monkeypatch.setitem(sys.modules, name, mod)

@@ -10,7 +10,9 @@ perception node published, so its errors can be measured after the fact (no ROS)
   closed on it within ``GRASP_RADIUS`` of the gripper, by the ground truth);
 * ``in_force``: at every tick, the newest perceived pose recorded before the tick's gripper pose
   (what a consumer joining the latest perceived pose to its tick used), against the ground truth
-  of that tick, with its age (tick stamp minus the pose's stamp); errors of lateness included;
+  of that tick, with its age (tick stamp minus the pose's stamp); errors of lateness included.
+  With ``sync`` ``stamp`` (consumers with ``perception_sync: stamp``) the newest pose stamped at
+  or before the tick instead: a camera tick's own frame's pose;
 * ``frames``: of the camera frames (the camera_info stamps), the fraction without a detection,
   overall, while held and by distance, and the losses (``LOST_FRAMES`` or more frames in a row
   without one) with the gripper-to-object distance where each began;
@@ -236,19 +238,32 @@ def detection_errors(log: PerceptionLog, name: str, stream: Stream | None = None
     return _binned(err, ticks.dist[idx], ticks.held[idx])
 
 
-def in_force_errors(log: PerceptionLog, name: str, stream: Stream | None = None) -> dict:
+SYNCS = ("latest", "stamp")
+
+
+def in_force_errors(
+    log: PerceptionLog, name: str, stream: Stream | None = None, sync: str = "latest"
+) -> dict:
     """At every tick, the newest pose of ``stream`` (default: the perceived topic) recorded
-    before the tick's gripper pose, against the tick's truth; with its age. Ticks whose newest
-    pose is of an earlier episode (before this episode's first detection) are counted, not measured."""
+    before the tick's gripper pose (``sync`` ``stamp``: stamped at or before the tick), against
+    the tick's truth; with its age. Ticks whose newest pose is of an earlier episode (before this
+    episode's first detection) are counted, not measured."""
+    if sync not in SYNCS:
+        raise ValueError(f"sync must be one of {SYNCS}, got {sync!r}")
     stream = log.perceived[name] if stream is None else stream
     ticks = _ticks(log, name)
     if not len(stream) or not len(ticks.stamps):
         return {"ticks": len(ticks.stamps), "without_estimate": len(ticks.stamps)}
-    j = np.searchsorted(stream.record_ns, ticks.record_ns, side="left") - 1
+    if sync == "stamp":
+        order = np.argsort(stream.stamp_ns, kind="stable")
+        k = np.searchsorted(stream.stamp_ns[order], ticks.stamps, side="right") - 1
+        j = np.where(k >= 0, order[np.maximum(k, 0)], -1)
+    else:
+        j = np.searchsorted(stream.record_ns, ticks.record_ns, side="left") - 1
     found = j >= 0
     # of this episode: stamped in it and recorded after the reset that began it
     has = found & (stream.stamp_ns[np.maximum(j, 0)] >= ticks.episode_start)
-    if len(log.resets_ns):
+    if len(log.resets_ns) and sync == "latest":
         r = np.searchsorted(log.resets_ns, ticks.record_ns, side="right") - 1
         reset_ns = np.where(r >= 0, log.resets_ns[np.maximum(r, 0)], np.iinfo(np.int64).min)
         has &= stream.record_ns[np.maximum(j, 0)] > reset_ns
@@ -356,19 +371,21 @@ def latency(log: PerceptionLog, name: str, stream: Stream | None = None) -> dict
     }
 
 
-def measure(log: PerceptionLog, name: str = "object") -> dict:
-    """Every part of the error model of ``name`` ("object" or "bin")."""
+def measure(log: PerceptionLog, name: str = "object", sync: str = "latest") -> dict:
+    """Every part of the error model of ``name`` ("object" or "bin"); ``sync``: how the
+    consumers joined perceived poses to their ticks (``in_force_errors``)."""
     if name not in OBJECTS:
         raise ValueError(f"name must be one of {OBJECTS}, got {name!r}")
     out = {
         "detection": detection_errors(log, name),
-        "in_force": in_force_errors(log, name),
+        "in_force": in_force_errors(log, name, sync=sync),
+        "sync": sync,
         "frames": frame_coverage(log, name),
         "latency": latency(log, name),
         "filtered": filtered(log, name),
     }
     if out["filtered"]:  # the raw detections in force, as a node without the filter would give them
-        out["in_force_raw"] = in_force_errors(log, name, log.detections[name])
+        out["in_force_raw"] = in_force_errors(log, name, log.detections[name], sync=sync)
     return out
 
 

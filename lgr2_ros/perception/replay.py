@@ -14,6 +14,7 @@ import numpy as np
 
 from lgr2_ros.bagio.perception_error import (
     OBJECTS,
+    SYNCS,
     PerceptionLog,
     Stream,
     by_stamp,
@@ -64,14 +65,19 @@ def replay(
 
 
 def bag_model(
-    path: str | Path, filtered: bool = False, lead_s: float = ws.CONTROL_DT, run: str | None = None
+    path: str | Path,
+    filtered: bool = False,
+    lead_s: float = ws.CONTROL_DT,
+    run: str | None = None,
+    sync: str = "latest",
 ) -> dict:
     """The error model of one bag: the block's (and the bin's, when it has one), and with
-    ``filtered`` the block's through the filter replayed offline (``object_filtered``)."""
+    ``filtered`` the block's through the filter replayed offline (``object_filtered``); ``sync``:
+    the consumers' ``perception_sync`` in the run."""
     log = read_log(path)
-    out: dict = {"run": run or Path(path).name, "bag": str(path), "object": measure(log, "object")}
+    out: dict = {"run": run or Path(path).name, "bag": str(path), "object": measure(log, "object", sync)}
     if len(log.truth["bin"]):
-        out["bin"] = measure(log, "bin")
+        out["bin"] = measure(log, "bin", sync)
     if filtered:
         stream, counts = replay(log, lead_s=lead_s)
         out["object_filtered"] = {
@@ -101,6 +107,13 @@ def main(argv: list[str] | None = None) -> int:
         default=ws.CONTROL_DT,
         help="with --filter: forecast (s) of each tick's estimate",
     )
+    ap.add_argument(
+        "--sync",
+        choices=SYNCS,
+        default="latest",
+        help="the consumers' perception_sync in the runs: the pose in force at a tick is the newest "
+        "recorded before it (latest) or the newest stamped at or before it (stamp)",
+    )
     ap.add_argument("--json", type=Path, help="write the models as one JSON list")
     ap.add_argument("--csv", type=Path, help="write the error tables as CSV")
     ap.add_argument("--markdown", type=Path, help="write the tables of docs/perception.md")
@@ -113,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         if not (bag / "metadata.yaml").is_file():
             print(f"perception_error: {bag} is not a rosbag2 directory (no metadata.yaml)", file=sys.stderr)
             return 2
-        m = bag_model(bag, a.filter, a.lead)
+        m = bag_model(bag, a.filter, a.lead, sync=a.sync)
         models.append(m)
         print(json.dumps(m))
     if a.json:
