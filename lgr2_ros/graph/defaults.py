@@ -23,6 +23,16 @@ from lgr2_ros.control.servo import COMMAND_INTERFACES
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.tasks import TASKS as TASK_SPECS
 
+# how planner and controller read the state (nodes/_state_inputs.py): the same for both
+_STATE_INPUTS: dict[str, Any] = {
+    "policy": "expert",
+    "poses": "ground_truth",
+    "pose_source": "topic",
+    "tool_frame": names.TOOL_FRAME,
+    "perception_sync": "latest",
+    "camera_rate_hz": 0.0,
+}
+
 NODE_DEFAULTS: dict[str, dict[str, Any]] = {
     "sim_bridge": {
         "task": "pick_place",
@@ -61,21 +71,11 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
     "planner": {
         "task": "pick_place",
         "k": 0,
-        "policy": "expert",
-        "poses": "ground_truth",
-        "pose_source": "topic",
-        "tool_frame": names.TOOL_FRAME,
-        "perception_sync": "latest",
-        "camera_rate_hz": 0.0,
+        **_STATE_INPUTS,
     },
     "controller": {
         "task": "pick_place",
-        "policy": "expert",
-        "poses": "ground_truth",
-        "pose_source": "topic",
-        "tool_frame": names.TOOL_FRAME,
-        "perception_sync": "latest",
-        "camera_rate_hz": 0.0,
+        **_STATE_INPUTS,
         "max_speed": LimitConfig.max_speed,
         "max_accel": LimitConfig.max_accel,
         "watchdog_timeout": 0.1,
