@@ -172,7 +172,7 @@ def test_clamp_holds_under_adversarial_policy_outputs(tmp_path, probe, procs) ->
             rng.uniform([1.05, 0.4, 0.42], [1.55, 1.1, 0.45]),
             rng.uniform([1.05, 0.4, 0.42], [1.55, 1.1, 0.66]),
         )
-        time.sleep(0.01)
+        time.sleep(0.04)  # the control period: a loaded machine's controller keeps up (depth-5 queues)
     # and a NaN state: zero motion
     nan_stamp = stamps[-1] + 40_000_000
     _publish_tick(pubs, nan_stamp, [math.nan, 0.7, 0.5], [1.3, 0.7, 0.42], [1.3, 0.7, 0.5])
