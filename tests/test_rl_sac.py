@@ -165,6 +165,26 @@ def test_split_update_is_the_fused_update() -> None:
     assert torch.equal(fused.log_alpha, split.log_alpha) and split.updates == 4
 
 
+def test_a_split_chunk_trains_each_half_against_the_other_from_its_start() -> None:
+    """update_chunk: the halves exchange weights only when a chunk starts, so within it the actor
+    climbs the critics as they were then (and the targets use the actor as it was then)."""
+    torch.manual_seed(0)
+    chunked = SACAgent(OBS, G, A, small_cfg(update_threads=2))
+    stepped = copy.deepcopy(chunked)
+    pairs = [(batch(i), batch(50 + i, n=8)) for i in range(3)]
+    before = [p.detach().clone() for p in chunked.critic.parameters()]
+    metrics = chunked.update_chunk(pairs)
+    assert metrics.shape == (len(METRICS),) and chunked.updates == 3
+    view = list(chunked._split.critic_view.parameters())
+    assert all(torch.equal(a, b) for a, b in zip(before, view, strict=True))
+    assert not all(torch.equal(a, b) for a, b in zip(before, chunked.critic.parameters(), strict=True))
+    for b, d in pairs:  # chunks of one, from the same state and noise: the same data, other numbers
+        stepped.update(b, d)
+    assert not torch.equal(chunked.actor.head.weight, stepped.actor.head.weight)
+    with pytest.raises(ValueError, match="demonstration batches of one size"):
+        chunked.update_chunk([(batch(0), batch(1, n=8)), (batch(0), None)])
+
+
 def test_split_update_state_round_trips_and_copies() -> None:
     """Its noise generator is part of the state (exact resume); a deep copy (the hierarchy's drift
     reference) gets a helper thread of its own and updates alike."""

@@ -30,7 +30,7 @@ from lgr2_ros.rl.algos.goal_exploration import GoalExploration
 from lgr2_ros.rl.algos.options import FlatOptions
 from lgr2_ros.rl.core import policy_io
 from lgr2_ros.rl.core.config import Config
-from lgr2_ros.rl.core.replay import EpisodeReplay, RewardFn, env_reward_fn
+from lgr2_ros.rl.core.replay import Batch, EpisodeReplay, RewardFn, env_reward_fn
 from lgr2_ros.rl.core.rollout import Episode, rollout
 from lgr2_ros.rl.core.sac import METRICS, Acting, ActingCopy, SACAgent
 
@@ -133,12 +133,19 @@ class SACHER(Algorithm):
         if n <= 0 or self.replay.size == 0:
             return {}
         total = torch.zeros(len(METRICS))
-        for _ in range(n):
-            batch = self.replay.sample(self.cfg.batch_size, self.rng)
-            demo = None if self.demos is None else self.demos.sample(self.cfg.demo_batch, self.rng)
-            total += self.agent.update(batch, demo)
+        if self.cfg.update_threads == 1:
+            for _ in range(n):
+                total += self.agent.update(*self._sample())
+        else:  # chunks whose two halves exchange weights once (sac._SplitUpdate)
+            for start in range(0, n, self.cfg.thread_sync_every):
+                size = min(self.cfg.thread_sync_every, n - start)
+                total += self.agent.update_chunk([self._sample() for _ in range(size)])
         means = (total / n).tolist()
         return {f"train/{k}": v for k, v in zip(METRICS, means, strict=True)}
+
+    def _sample(self) -> tuple[Batch, Batch | None]:
+        batch = self.replay.sample(self.cfg.batch_size, self.rng)
+        return batch, None if self.demos is None else self.demos.sample(self.cfg.demo_batch, self.rng)
 
     def eval_policy(self) -> AgentPolicy:
         return AgentPolicy(self.agent)

@@ -82,8 +82,11 @@ class Config:
     update_mode: str = "fused"  # "fused": one backward + one optimizer step; "sequential": textbook SAC order
     optimizer_impl: str = "fused"  # torch Adam implementation: "fused", "foreach" or "single"
     # both cores (docs/learning.md, "Both cores"): 2 runs the fused update's critic and actor halves on
-    # two threads; overlap collects the next cycle's episodes in a thread while this cycle's updates run
+    # two threads, which exchange weights every thread_sync_every updates (each half up to that many
+    # updates behind the other; 1: the fused update's arithmetic); overlap collects the next cycle's
+    # episodes in a thread while this cycle's updates run (one cycle of policy lag)
     update_threads: int = 1
+    thread_sync_every: int = 8
     overlap: bool = False
     # the algorithm's own options (rl.algos.options: one typed dataclass per algorithm), kept in checkpoints
     extra: dict = field(default_factory=dict)
@@ -160,6 +163,7 @@ AT_LEAST: dict[str, float] = {
     "demo_episodes": 0,
     "demo_batch": 1,
     "threads": 1,
+    "thread_sync_every": 1,
     "clip_obs": 0.0,
     "norm_eps": 0.0,
     "norm_clip": 0.0,

@@ -9,11 +9,10 @@ before this step's critic update, a one-step lag that costs nothing measurable).
 critic), kept for comparison. Metrics stay torch tensors: nothing in the update calls
 ``.item()``, so there is no host sync per step.
 
-``update_threads: 2`` runs the fused update's two halves at once: the critic half (critic loss,
-its Adam step) on the calling thread and the TD target's next actions and the actor half (actor
-+ BC loss, temperature loss, their Adam step) on a helper thread. The arithmetic is the fused
-update's (the same one-step lag); what differs is where the noise comes from: a generator of
-the agent's own (kept in its state) instead of torch's global one.
+``update_threads: 2`` runs the fused update's two halves at once, a chunk of updates at a time
+(``_SplitUpdate``): the critic halves on the calling thread, the TD targets' next actions and
+the actor halves on a helper thread, exchanging weights when a chunk starts; a chunk of one is
+the fused update's arithmetic, with the noise from a generator of the agent's own.
 """
 
 from __future__ import annotations
@@ -21,7 +20,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import itertools
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 import torch
@@ -48,6 +47,10 @@ def _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction) -> t
             bc_fraction,
         ]
     )
+
+
+def _n_demo(demo: Batch | None) -> int:
+    return 0 if demo is None else demo.obs.shape[0]
 
 
 def _td_loss(q: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
@@ -286,11 +289,11 @@ class SACAgent(Acting):
 
     def update(self, batch: Batch, demo: Batch | None = None) -> torch.Tensor:
         """One gradient step; returns the metrics named in ``METRICS`` as one tensor (no host sync)."""
-        obs, goal, act, reward, next_obs, discount = self._tensors(batch, demo)
-        n_demo = 0 if demo is None else demo.obs.shape[0]
         if self._split is not None:
-            metrics = self._split.step(obs, goal, act, reward, next_obs, discount, n_demo)
-        elif self.cfg.update_mode == "fused":
+            return self._split.chunk([self._tensors(batch, demo)], _n_demo(demo))
+        obs, goal, act, reward, next_obs, discount = self._tensors(batch, demo)
+        n_demo = _n_demo(demo)
+        if self.cfg.update_mode == "fused":
             total, metrics = self._losses(obs, goal, act, reward, next_obs, discount, n_demo)
             opt = self.optimizers[0]
             opt.zero_grad(set_to_none=True)
@@ -301,6 +304,17 @@ class SACAgent(Acting):
         self.soft_update()
         self.updates += 1
         return metrics
+
+    def update_chunk(self, batches: list[tuple[Batch, Batch | None]]) -> torch.Tensor:
+        """One gradient step per (batch, demo) pair, in order; returns their metrics summed. With
+        ``update_threads: 2`` the pairs are one chunk: the two halves exchange weights only at its
+        start (``thread_sync_every`` pairs at most make a chunk; the trainer's algorithms cut them)."""
+        if self._split is None or not batches:
+            return sum((self.update(b, d) for b, d in batches), torch.zeros(len(METRICS)))
+        demos = {_n_demo(d) for _, d in batches}
+        if len(demos) != 1:
+            raise ValueError(f"one chunk takes demonstration batches of one size, got {sorted(demos)}")
+        return self._split.chunk([self._tensors(b, d) for b, d in batches], demos.pop())
 
     def _sequential_update(self, obs, goal, act, reward, next_obs, discount, n_demo: int) -> torch.Tensor:
         alpha = self.log_alpha.detach().exp()
@@ -358,13 +372,19 @@ class SACAgent(Acting):
 
 
 class _SplitUpdate:
-    """The fused update on two threads (``update_threads: 2``). A helper thread draws the TD
-    target's next actions, then takes the actor half (actor + BC + temperature losses, their Adam
-    step) against a copy of the critics refreshed before the step; meanwhile this thread runs the
-    critics on the batch, builds the target once the next actions are there and takes the critic
-    half (their Adam step). Both halves see each other's networks from before the step, as the
-    fused update does, and the helper draws the noise in the fused update's order (next actions,
-    then the actor's) from a generator of its own, so given the same noise the numbers are equal."""
+    """The fused update on two threads (``update_threads: 2``), a chunk of updates at a time: the
+    two halves exchange weights only when a chunk starts, so a loaded machine (where every hand-over
+    between threads may lose the core to another process) pays it once per chunk, not per update.
+
+    At a chunk's start the critics are copied for the helper thread (nothing runs then). The helper
+    draws the next actions a' ~ pi(s') of every update in the chunk with the actor as it is then,
+    handing each over as soon as it is drawn, then takes the chunk's actor halves (actor + BC +
+    temperature losses, their Adam steps) against that copy of the critics. This thread takes the
+    critic halves (TD target from those next actions and the temperature at the chunk's start,
+    critic loss, Adam step, polyak targets). So within a chunk of k updates each half trains against
+    the other's networks from the chunk's start, up to k - 1 updates behind the fused update's
+    one-step lag; a chunk of one is the fused update's arithmetic. The helper draws its noise in
+    that order (next actions, then the actor's) from a generator of its own."""
 
     def __init__(self, agent: SACAgent) -> None:
         self.agent = agent
@@ -377,49 +397,69 @@ class _SplitUpdate:
     def __getstate__(self) -> dict:
         return {**self.__dict__, "_pool": None}  # a deep copy gets its own helper thread when it updates
 
-    def step(self, obs, goal, act, reward, next_obs, discount, n_demo: int) -> torch.Tensor:
+    def chunk(self, tensors: list[tuple], n_demo: int) -> torch.Tensor:
+        """``len(tensors)`` updates, one per batch (``SACAgent._tensors``); their metrics summed."""
         ag = self.agent
         if self._pool is None:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="sac-actor-half")
         with torch.no_grad():
             torch._foreach_copy_(*self._pair)
         alpha = ag.log_alpha.detach().exp()
-        x, nx = ag.inputs(obs, goal), ag.inputs(next_obs, goal)
-        next_action = self._pool.submit(self._next_action, nx)  # the helper runs these two in order
-        actor_half = self._pool.submit(self._actor_half, x, act, alpha, n_demo)
+        inputs = [(ag.inputs(t[0], t[1]), ag.inputs(t[4], t[1])) for t in tensors]  # (s, g), (s', g)
+        next_actions: list[Future] = [Future() for _ in tensors]
+        acts = [t[2] for t in tensors]
+        actor_halves = self._pool.submit(self._actor_halves, inputs, acts, n_demo, next_actions)
+        critic = []
+        try:
+            for (x, nx), (_, _, act, reward, _, discount), na in zip(
+                inputs, tensors, next_actions, strict=True
+            ):
+                with ag._autocast():
+                    q = ag.critic(x, act).float()
+                    critic_loss = _td_loss(q, ag._target_q(nx, reward, discount, alpha, na.result()))
+                opt = ag.optimizers[0]
+                opt.zero_grad(set_to_none=True)
+                critic_loss.backward()
+                opt.step()
+                ag.soft_update()
+                ag.updates += 1
+                critic.append((critic_loss, q))
+        finally:
+            actor = actor_halves.result()
+        total = torch.zeros(len(METRICS))
+        for (critic_loss, q), (actor_loss, a, logp, bc_loss, bc_fraction) in zip(critic, actor, strict=True):
+            total += _metrics(critic_loss, actor_loss, a, q, logp, bc_loss, bc_fraction)
+        return total
+
+    def _actor_halves(self, inputs, acts, n_demo: int, next_actions: list[Future]) -> list[tuple]:
+        ag = self.agent
         try:
             with ag._autocast():
-                q = ag.critic(x, act).float()
-                critic_loss = _td_loss(q, ag._target_q(nx, reward, discount, alpha, next_action.result()))
-            opt = ag.optimizers[0]
+                for (_, nx), na in zip(inputs, next_actions, strict=True):
+                    na.set_result(ag._next_action(nx, self.generator))
+        except BaseException as exc:  # the critic half waits on these: hand it the error instead
+            for na in next_actions:
+                if not na.done():
+                    na.set_exception(exc)
+            raise
+        out, opt = [], ag.optimizers[1]
+        for (x, _), act in zip(inputs, acts, strict=True):
+            alpha = ag.log_alpha.detach().exp()
+            with ag._autocast():
+                q_demo = None
+                if n_demo:
+                    d = slice(x.shape[0] - n_demo, None)
+                    with torch.no_grad():
+                        q_demo = self.critic_view(x[d], act[d]).float()
+                actor_loss, logp, bc_loss, bc_fraction = ag._actor_loss(
+                    x, act, q_demo, alpha, n_demo, self.critic_view, self.generator
+                )
+                total = actor_loss + ag._alpha_loss(logp) if ag.cfg.learn_alpha else actor_loss
             opt.zero_grad(set_to_none=True)
-            critic_loss.backward()
+            total.backward()
             opt.step()
-        finally:
-            actor_loss, logp, bc_loss, bc_fraction = actor_half.result()
-        return _metrics(critic_loss, actor_loss, alpha, q, logp, bc_loss, bc_fraction)
-
-    def _next_action(self, nx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        with self.agent._autocast():
-            return self.agent._next_action(nx, self.generator)
-
-    def _actor_half(self, x, act, alpha, n_demo: int):
-        ag = self.agent
-        with ag._autocast():
-            q_demo = None
-            if n_demo:
-                d = slice(x.shape[0] - n_demo, None)
-                with torch.no_grad():
-                    q_demo = self.critic_view(x[d], act[d]).float()
-            actor_loss, logp, bc_loss, bc_fraction = ag._actor_loss(
-                x, act, q_demo, alpha, n_demo, self.critic_view, self.generator
-            )
-            total = actor_loss + ag._alpha_loss(logp) if ag.cfg.learn_alpha else actor_loss
-        opt = ag.optimizers[1]
-        opt.zero_grad(set_to_none=True)
-        total.backward()
-        opt.step()
-        return actor_loss, logp, bc_loss, bc_fraction
+            out.append((actor_loss, alpha, logp, bc_loss, bc_fraction))
+        return out
 
 
 def update_flops(obs_dim: int, goal_dim: int, act_dim: int, hidden: int, layers: int, batch: int) -> float:
