@@ -14,7 +14,7 @@ from lgr2_ros.envs import make as make_env
 from lgr2_ros.rl.algos.registry import load_policy
 from lgr2_ros.rl.core.config import load_config, make_config
 from lgr2_ros.rl.core.policy_io import PolicyLoadError
-from lgr2_ros.rl.training.trainer import CHECKPOINT, Trainer
+from lgr2_ros.rl.training.trainer import CHECKPOINT, LOG_BAR_INTERVAL_S, Trainer, bar_interval
 
 
 def tiny(total: int, **kw):
@@ -131,3 +131,25 @@ def test_policy_loading_fails_clearly(straight, tmp_path: Path) -> None:
         load_policy(folder)
     with pytest.raises(PolicyLoadError, match=r"no metadata\.json"):
         load_policy(tmp_path / "nowhere")
+
+
+class _Stream:
+    def __init__(self, tty: bool) -> None:
+        self.tty = tty
+
+    def isatty(self) -> bool:
+        return self.tty
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+def test_progress_bars_written_to_a_log_redraw_once_a_minute(monkeypatch) -> None:
+    """A bar on a terminal redraws freely; one going to a file (nohup, Ray, CI) every LOG_BAR_INTERVAL_S."""
+    monkeypatch.setattr("sys.stderr", _Stream(tty=True))
+    assert bar_interval() < 1.0
+    monkeypatch.setattr("sys.stderr", _Stream(tty=False))
+    assert bar_interval() == LOG_BAR_INTERVAL_S >= 30.0

@@ -50,7 +50,7 @@ from tqdm import tqdm
 from lgr2_ros.rl.algos.options import parse_options
 from lgr2_ros.rl.algos.registry import ALGORITHMS, algorithm_class
 from lgr2_ros.rl.core.config import PRESETS, Config, changed_keys, make_config, parse_overrides
-from lgr2_ros.rl.training.trainer import METRICS_CSV, RESUMABLE_CHANGES
+from lgr2_ros.rl.training.trainer import METRICS_CSV, RESUMABLE_CHANGES, bar_interval
 from lgr2_ros.world.tasks import spec as task_spec
 
 MANIFEST = "sweep.json"
@@ -463,7 +463,14 @@ def run_sweep(
         pending = list(refs)
         first_start = math.inf
         run_nodes: set[str] = set()
-        bar = tqdm(total=len(todo), unit="run", disable=not progress, dynamic_ncols=True, file=sys.stderr)
+        bar = tqdm(
+            total=len(todo),
+            unit="run",
+            disable=not progress,
+            dynamic_ncols=True,
+            file=sys.stderr,
+            mininterval=bar_interval(),
+        )
         try:
             while pending:
                 done, pending = ray.wait(pending, num_returns=len(pending), timeout=1.0)
@@ -498,7 +505,7 @@ def run_sweep(
                 running = min(len(pending), round((total_cpus - free) / cpus_per_run))
                 bar.set_postfix_str(
                     f"done {summary['finished']}, running {running}, failed {summary['failed']}",
-                    refresh=not done,
+                    refresh=not done and sys.stderr.isatty(),
                 )
                 bar.update(len(done))
         except KeyboardInterrupt:

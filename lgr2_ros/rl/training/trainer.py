@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -44,6 +45,17 @@ from lgr2_ros.rl.training.metrics import MetricsLog
 
 CHECKPOINT = "checkpoint.pt"
 METRICS_CSV = "metrics.csv"
+# A progress bar on a terminal redraws as tqdm likes; one written to a file (nohup, a Ray worker's
+# log, CI) at most once a minute, so the log keeps readable progress lines instead of a redraw
+# every half second for hours.
+LOG_BAR_INTERVAL_S = 60.0
+
+
+def bar_interval() -> float:
+    """tqdm's ``mininterval`` for a bar on stderr."""
+    return 0.1 if sys.stderr.isatty() else LOG_BAR_INTERVAL_S
+
+
 # Config keys a resumed run may change (more steps, other logging cadence, other thread count).
 RESUMABLE_CHANGES = {"total_steps", "eval_every_steps", "eval_episodes", "checkpoint_every_steps", "threads"}
 CHECKPOINT_KEYS = ("task", "algo", "seed", "config", "counters", "window", "last_eval", "torch_rng", "state")
@@ -279,6 +291,7 @@ class Trainer:
             unit="step",
             disable=not self.progress,
             dynamic_ncols=True,
+            mininterval=bar_interval(),
             desc=f"{self.algo_name}/{self.task}/s{self.seed}",
         )
         t_last, s_last = time.perf_counter(), c["steps"]
@@ -291,7 +304,8 @@ class Trainer:
                     row = self._log_row(rate, writer)
                     t_last, s_last = time.perf_counter(), c["steps"]
                     c["next_eval"] = (c["steps"] // cfg.eval_every_steps + 1) * cfg.eval_every_steps
-                    bar.set_postfix(success=f"{row['eval/success_rate']:.2f}", sps=f"{rate:.0f}")
+                    success, tty = f"{row['eval/success_rate']:.2f}", sys.stderr.isatty()
+                    bar.set_postfix(success=success, sps=f"{rate:.0f}", refresh=tty)
                     if target is not None and row["eval/success_rate"] >= target:
                         break
                 if c["steps"] >= c["next_checkpoint"]:
