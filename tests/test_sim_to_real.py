@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 
 import numpy as np
 import pytest
@@ -207,9 +208,17 @@ def test_the_trainer_wraps_its_training_episodes_only(tmp_path) -> None:
     trainer = Trainer("pick_place", "sac", 0, cfg, tmp_path, progress=False, tensorboard=False)
     assert isinstance(trainer.train_env, DemoStarts) and isinstance(trainer.train_env.env, SimToReal)
     assert trainer.train_env.env.opts.block_noise_m == 0.01
-    assert not isinstance(trainer.eval_env, SimToReal)  # evaluations measure the task itself
-    trainer.train()
+    # evaluations face the training faults, and the truth beside them
+    assert isinstance(trainer.eval_env, SimToReal) and trainer.eval_env.opts == trainer.train_env.env.opts
+    assert trainer.truth_env is not None and not isinstance(trainer.truth_env, SimToReal)
+    last = trainer.train()
     assert trainer.counters["steps"] >= 98
+    assert {"success_rate", "truth_success_rate", "truth_final_distance"} <= set(last)
+    assert last["final_distance"] != last["truth_final_distance"]  # two different evaluations
+    meta = json.loads((tmp_path / "policy" / "metadata.json").read_text())
+    assert meta["sim_to_real"] == cfg.sim_to_real and meta["eval_success_truth"] == last["truth_success_rate"]
+    header = (tmp_path / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert "eval/success_rate" in header and "eval/truth_success_rate" in header
     with pytest.raises(ValueError, match="unknown sim_to_real option"):
         make_config("cpu", {"sim_to_real": {"noise": 0.01}})
 

@@ -343,6 +343,7 @@ def train_run(run: Run, folder: str, kill_once: bool = False) -> dict:
         "steps": int(trainer.counters["steps"]),
         "resumed_from": resumed_from,
         "eval_success": result.get("success_rate"),
+        **({"eval_success_truth": result["truth_success_rate"]} if "truth_success_rate" in result else {}),
         "started_at": started,
         "seconds": round(time.time() - started, 3),
         "node": ray.get_runtime_context().get_node_id() if ray.is_initialized() else None,

@@ -112,8 +112,15 @@ class Trainer:
         self.algo: Algorithm = algorithm_class(algo)(self.env, task, cfg, seed)
         # training episodes only; evaluation and the algorithm's own demonstrations start as usual
         self.train_env: gym.Env = self.env
+        # With sim_to_real, evaluations face the training episodes' faults (eval/success_rate, what
+        # the run optimizes: scored on the truth alone, a policy trained for a camera's latency read
+        # 0.00 while it succeeded on 0.6 of camera-like episodes) and the truth beside them
+        # (eval/truth_success_rate, the figure deployment on the lockstep graph compares with).
+        self.truth_env: gym.Env | None = None
         if cfg.sim_to_real:
-            self.train_env = SimToReal(self.env, SimToRealOptions.from_dict(cfg.sim_to_real))
+            opts = SimToRealOptions.from_dict(cfg.sim_to_real)
+            self.train_env = SimToReal(self.env, opts)
+            self.truth_env, self.eval_env = self.eval_env, SimToReal(self.eval_env, opts)
         if cfg.demo_start_prob > 0:
             self.train_env = demo_starts(
                 self.env, max(1, cfg.demo_episodes), seed, cfg.demo_start_prob, into=self.train_env
@@ -270,7 +277,11 @@ class Trainer:
         return steps
 
     def evaluate(self) -> dict:
-        result = evaluate(self.eval_env, self.algo.eval_policy(), self.cfg.eval_episodes, EVAL_SEED)
+        policy, n = self.algo.eval_policy(), self.cfg.eval_episodes
+        result = evaluate(self.eval_env, policy, n, EVAL_SEED)
+        if self.truth_env is not None:
+            truth = evaluate(self.truth_env, policy, n, EVAL_SEED)
+            result |= {f"truth_{k}": truth[k] for k in ("success_rate", "return_mean", "final_distance")}
         self.last_eval = {"step": self.counters["steps"], **result}
         return result
 
@@ -320,7 +331,18 @@ class Trainer:
         self.checkpoint()
         self.algo.export(
             self.out / "policy",
-            {"training_steps": c["steps"], "eval_success": self.last_eval.get("success_rate")},
+            {
+                "training_steps": c["steps"],
+                "eval_success": self.last_eval.get("success_rate"),
+                **(
+                    {
+                        "sim_to_real": cfg.sim_to_real,
+                        "eval_success_truth": self.last_eval.get("truth_success_rate"),
+                    }
+                    if cfg.sim_to_real
+                    else {}
+                ),
+            },
         )
         return self.last_eval
 
@@ -328,7 +350,7 @@ class Trainer:
         if self.collector is not None:
             self.collector.close()
         self.env.close()
-        if self.eval_env is not self.env:
+        if self.eval_env.unwrapped is not self.env.unwrapped:
             self.eval_env.close()
 
     def _log_row(self, rate: float, writer) -> dict:
