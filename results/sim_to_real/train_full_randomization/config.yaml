@@ -1,0 +1,62 @@
+preset: cpu
+hidden: 256
+layers: 3
+activation: relu
+batch_size: 256
+actor_lr: 0.001
+critic_lr: 0.001
+alpha_lr: 0.0003
+gamma: 0.98
+polyak: 0.95
+alpha: 0.05
+learn_alpha: true
+target_entropy: null
+clip_target: true
+buffer_size: 1000000
+relabel_k: 4
+clip_obs: 200.0
+norm_eps: 0.01
+norm_clip: 5.0
+obs_encoding: raw
+random_eps: 0.2
+noise_eps: 0.0
+warmup_steps: 1000
+total_steps: 650000
+episodes_per_cycle: 2
+utd: 0.1
+updates_per_cycle: 0
+eval_every_steps: 32500
+eval_episodes: 20
+checkpoint_every_steps: 65000
+demo_episodes: 1
+demo_batch: 64
+bc_weight: 1.0
+q_filter: true
+demo_start_prob: 0.5
+threads: 1
+bf16: auto
+update_mode: fused
+optimizer_impl: fused
+update_threads: 1
+thread_sync_every: 8
+overlap: false
+extra: {}
+sim_to_real:
+  latency_ticks: 1
+  block_noise_m: 0.004
+  block_noise_near_m: 0.008
+  occlusion_radius_m: 0.03
+  hidden_follows_gripper: true
+  zero_block_angvel: true
+  extrinsics_m: 0.003
+  extrinsics_deg: 0.5
+  mass_scale:
+  - 0.7
+  - 1.5
+  friction_scale:
+  - 0.8
+  - 1.2
+  gain_scale:
+  - 0.8
+  - 1.2
+  substep_jitter: 2
