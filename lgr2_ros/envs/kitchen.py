@@ -82,6 +82,14 @@ def _look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
     return quat
 
 
+def rotation_error(rot: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Half the sum of the column cross products ``rot[:, i] x goal[:, i]``: the small-angle
+    rotation from ``rot`` to ``goal``. Written as the vee of ``goal rot^T - rot goal^T`` (equal
+    to 1e-15), since ``np.cross`` costs a third of the IK's time in its axis handling."""
+    m = goal @ rot.T - rot @ goal.T
+    return 0.5 * np.array([m[2, 1], m[0, 2], m[1, 0]])
+
+
 class _KitchenRobot(FrankaRobot):
     """FrankaKitchen-v1's robot simulation on the kitchen model plus our camera and gravcomp.
 
@@ -308,7 +316,7 @@ class KitchenEnv(CameraRenderMixin, GoalEnv, EzPickle):
             mujoco.mj_jacSite(m, k, self._jacp, self._jacr, self._ee_site)
             jac = np.vstack([self._jacp[:, :ARM_DOF], ROT_WEIGHT * self._jacr[:, :ARM_DOF]])
             rot = k.site_xmat[self._ee_site].reshape(3, 3)
-            rot_err = 0.5 * np.cross(rot.T, self._ee_rot0.T).sum(0)
+            rot_err = rotation_error(rot, self._ee_rot0)
             err = np.concatenate([target - k.site_xpos[self._ee_site], ROT_WEIGHT * rot_err])
             dq = self._dls(jac, err, q)
             # A joint pinned at its limit cannot help: drop it from the Jacobian and solve again,
