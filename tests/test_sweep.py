@@ -30,6 +30,7 @@ from lgr2_ros.cli import main as lgr2_main
 from lgr2_ros.rl.training.sweep import (
     KILL_MARKER,
     MANIFEST,
+    evaluated_steps,
     grid,
     load_grid,
     method_dir,
@@ -345,3 +346,14 @@ def test_an_address_nobody_listens_on_fails_at_once(tmp_path: Path) -> None:
         run_sweep(runs, tmp_path, address=f"127.0.0.1:{_free_port()}", progress=False)
     assert time.perf_counter() - t < 10
     assert not ray.is_initialized()
+
+
+def test_evaluated_steps_reads_the_last_evaluation_and_never_fails(tmp_path: Path) -> None:
+    """What the sweep's progress bar counts: a run's last evaluated step, 0 for anything unreadable."""
+    assert evaluated_steps(tmp_path) == 0  # no metrics.csv yet
+    (tmp_path / "metrics.csv").write_text("step,eval/success_rate\n1500,0.0\n3000,0.5\n")
+    assert evaluated_steps(tmp_path) == 3000
+    (tmp_path / "metrics.csv").write_text("step,eval/success_rate\n")  # header only
+    assert evaluated_steps(tmp_path) == 0
+    (tmp_path / "metrics.csv").write_bytes(b"\xff\xfe\x00junk")
+    assert evaluated_steps(tmp_path) == 0

@@ -28,6 +28,7 @@ runs the task, and a run the driver cannot see the policy of is reported as fail
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import logging
@@ -54,6 +55,7 @@ from lgr2_ros.rl.training.trainer import METRICS_CSV, RESUMABLE_CHANGES, bar_int
 from lgr2_ros.world.tasks import spec as task_spec
 
 MANIFEST = "sweep.json"
+STEPS_EVERY_S = 10.0  # how often the progress bar re-reads the runs' metrics.csv files
 # Written by a run that killed its own worker for ``kill_once`` (fault injection for tests), so it
 # does so once: the retried task, or a later sweep, finds the marker and trains on.
 KILL_MARKER = ".killed_once"
@@ -280,6 +282,23 @@ def policy_steps(folder: Path) -> int | None:
         return None
 
 
+def evaluated_steps(folder: Path) -> int:
+    """The step of a run's last evaluation in its metrics.csv, 0 before the first or without a
+    readable one: the sweep's progress bar counts these, since one run can take hours."""
+    try:
+        with (folder / METRICS_CSV).open(newline="") as f:
+            rows = list(csv.DictReader(f))
+        return int(float(rows[-1]["step"]))
+    except (OSError, csv.Error, UnicodeDecodeError, IndexError, KeyError, TypeError, ValueError):
+        return 0
+
+
+def _thousands(steps: int) -> str:
+    if steps >= 1_000_000:
+        return f"{steps / 1e6:.2f}M"
+    return f"{steps / 1e3:.0f}k" if steps >= 10_000 else str(steps)
+
+
 def is_finished(run: Run, folder: Path, cfg: Config | None = None) -> bool:
     """Final step reached, policy exported, metrics written, and trained with this config (a run
     whose settings changed is handed to the Trainer, which refuses it with the keys that differ)."""
@@ -472,6 +491,7 @@ def run_sweep(
             file=sys.stderr,
             mininterval=bar_interval(),
         )
+        total_steps, steps_at, steps_note = sum(r.steps for r in todo), -math.inf, ""
         try:
             while pending:
                 done, pending = ray.wait(pending, num_returns=len(pending), timeout=1.0)
@@ -504,8 +524,12 @@ def run_sweep(
                     _write_json(out / MANIFEST, manifest)
                 free = float(ray.available_resources().get("CPU", 0.0))
                 running = min(len(pending), round((total_cpus - free) / cpus_per_run))
+                if done or time.monotonic() - steps_at >= STEPS_EVERY_S:
+                    steps_at = time.monotonic()
+                    evaluated = sum(min(evaluated_steps(out / r.name), r.steps) for r in todo)
+                    steps_note = f", evaluated {_thousands(evaluated)}/{_thousands(total_steps)} steps"
                 bar.set_postfix_str(
-                    f"done {summary['finished']}, running {running}, failed {summary['failed']}",
+                    f"done {summary['finished']}, running {running}, failed {summary['failed']}{steps_note}",
                     refresh=not done and sys.stderr.isatty(),
                 )
                 bar.update(len(done))
