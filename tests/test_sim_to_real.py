@@ -53,6 +53,23 @@ def test_latency_and_camera_rate_without_noise() -> None:
         np.testing.assert_array_equal(seen[t]["achieved_goal"], truth[t])  # the reward's truth stays
 
 
+def test_latency_can_be_drawn_per_episode() -> None:
+    """latency_ticks_max: each episode lags by one draw from U{latency_ticks..max}, kept all episode."""
+    lags = set()
+    for seed in range(12):
+        _, seen, truth, _ = _episode(
+            SimToRealOptions(latency_ticks=0, latency_ticks_max=2), seed=seed, steps=12
+        )
+        block = np.array([o["observation"][LAY["block_pos"]] for o in seen])
+        moving = [t for t in range(3, 13) if np.abs(truth[t] - truth[t - 1]).max() > 1e-9]
+        lag = [min(range(3), key=lambda k, t=t: np.abs(block[t] - truth[t - k]).max()) for t in moving]
+        assert len(set(lag)) <= 1  # one latency the whole episode
+        lags |= set(lag)
+    assert lags == {0, 1, 2}
+    with pytest.raises(ValueError, match="latency_ticks_max"):
+        SimToRealOptions(latency_ticks=2, latency_ticks_max=1)
+
+
 def test_noise_near_and_far_has_the_asked_spread_and_bias() -> None:
     opts = SimToRealOptions(block_noise_m=0.005, block_noise_near_m=0.012, block_bias_near_m=(0.0, 0.0, 0.01))
     env = SimToReal(make_env("pick_place"), opts)

@@ -39,6 +39,7 @@ class SimToRealOptions:
 
     camera_every: int = 1  # a new block estimate every N ticks (25 Hz control: 2 for a 15 Hz camera)
     latency_ticks: int = 0  # an estimate shows the block as it was N ticks before
+    latency_ticks_max: int = 0  # > latency_ticks: each episode draws N from U{latency_ticks..this}
     block_noise_m: float = 0.0  # per-axis std of an estimate's error, gripper far from the block
     block_noise_near_m: float = 0.0  # the same with the gripper within near_m of the block
     block_bias_near_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # mean error, gripper near (xyz)
@@ -91,6 +92,11 @@ class SimToRealOptions:
     def __post_init__(self) -> None:
         if self.camera_every < 1 or self.latency_ticks < 0 or self.substep_jitter < 0:
             raise ValueError("camera_every must be >= 1, latency_ticks and substep_jitter >= 0")
+        if self.latency_ticks_max and self.latency_ticks_max < self.latency_ticks:
+            raise ValueError(
+                f"latency_ticks_max ({self.latency_ticks_max}) must be 0 (a fixed latency) or at least "
+                f"latency_ticks ({self.latency_ticks})"
+            )
         stds = (self.block_noise_m, self.block_noise_near_m, self.bin_noise_m, self.extrinsics_m)
         if min(stds) < 0 or self.extrinsics_deg < 0 or self.near_m < 0 or self.occlusion_radius_m < 0:
             raise ValueError("noise, extrinsics errors and distances must be >= 0")
@@ -172,7 +178,10 @@ class SimToReal(gym.Wrapper):
         o = self.opts
         cam = self.env.unwrapped.camera_info().position
         self._camera = (_rotation(self._rng, o.extrinsics_deg), cam, self._rng.normal(0.0, o.extrinsics_m, 3))
-        self._history.clear()
+        latency = o.latency_ticks
+        if o.latency_ticks_max > latency:  # one latency per episode, as a camera pipeline keeps its lag
+            latency = int(self._rng.integers(latency, o.latency_ticks_max + 1))
+        self._history = deque(maxlen=latency + 1)
         self._tick = 0
         self._previous = None
         return self._observe(obs, first=True), info
