@@ -188,3 +188,16 @@ def test_perception_error_against_ground_truth_in_sim() -> None:
     bridge.close()
     assert np.median(block_err) < 0.008 and max(block_err) < 0.02
     assert np.median(bin_err) < 0.004 and max(bin_err) < 0.01
+
+
+def test_limits_for_a_task_use_its_control_tick() -> None:
+    """lgr2 evaluate --controller-limits and the controller node clamp on the task's own tick: the
+    kitchen's period and action scale differ, and the arm tasks' defaults would misjudge its speed."""
+    from lgr2_ros.world.tasks import spec
+
+    assert LimitConfig.for_task("pick_place") == LimitConfig()
+    kitchen = LimitConfig.for_task("kitchen", max_speed=0.5)
+    assert (kitchen.dt, kitchen.action_scale) == (spec("kitchen").control_dt, spec("kitchen").action_scale)
+    assert kitchen.dt != LimitConfig().dt and kitchen.max_speed == 0.5
+    full = np.array([1.0, 0.0, 0.0, 1.0])  # the full action: 0.375 m/s on the kitchen's tick
+    assert CommandLimiter(kitchen).velocity_of(full)[0] == pytest.approx(kitchen.action_scale / kitchen.dt)

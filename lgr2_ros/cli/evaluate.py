@@ -90,9 +90,9 @@ def run(args: argparse.Namespace) -> int:
             env = SimToReal(env, SimToRealOptions.from_dict(faults))
         policy = load_policy(args.policy, env=env, task=task)
         if args.controller_limits:
-            from lgr2_ros.control.limits import LimitedPolicy
+            from lgr2_ros.control.limits import LimitConfig, LimitedPolicy
 
-            policy = LimitedPolicy(policy)
+            policy = LimitedPolicy(policy, LimitConfig.for_task(task))
     except (PolicyLoadError, ValueError) as exc:  # RewardParamsError and an unknown task included
         print(f"lgr2 evaluate: {exc}", file=sys.stderr)
         return 2

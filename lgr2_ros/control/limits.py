@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from lgr2_ros.world import workspace as ws
+from lgr2_ros.world.tasks import spec as task_spec
 
 
 @dataclass(frozen=True)
@@ -22,6 +23,15 @@ class LimitConfig:
     max_accel: float = 25.0  # m/s^2; 1.0 m/s of velocity change per 0.04 s tick
     dt: float = ws.CONTROL_DT
     action_scale: float = ws.ACTION_SCALE
+
+    @classmethod
+    def for_task(cls, task: str, **limits: float) -> LimitConfig:
+        """``limits`` (max_speed, max_accel) on ``task``'s control tick: its period and action
+        scale (the kitchen's differ from the arm tasks'), as the controller node applies them."""
+        tick = task_spec(task)
+        return cls(
+            **{k: float(v) for k, v in limits.items()}, dt=tick.control_dt, action_scale=tick.action_scale
+        )
 
     def __post_init__(self) -> None:
         for name in ("max_speed", "max_accel", "dt", "action_scale"):

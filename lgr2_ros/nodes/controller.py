@@ -60,12 +60,9 @@ class Controller(Lgr2Node):
         task = self.param("task")
         fixed = float(self.param("fixed_velocity")) if self.param("use_fixed_velocity") else None
         self.builder = ObservationBuilder(task, fixed_velocity=fixed)
-        tick = task_spec(task)  # the task's control period and action scale (the kitchen's differ)
-        limits = LimitConfig(
-            max_speed=float(self.param("max_speed")),
-            max_accel=float(self.param("max_accel")),
-            dt=tick.control_dt,
-            action_scale=tick.action_scale,
+        tick = task_spec(task)
+        limits = LimitConfig.for_task(
+            task, max_speed=self.param("max_speed"), max_accel=self.param("max_accel")
         )
         self.limiter = CommandLimiter(limits)
         self.core: ControllerCore | None = None
