@@ -14,7 +14,7 @@ from ros_helpers import ROOT
 
 import lgr2_ros.envs as lgr2_envs
 from lgr2_msgs_py import convert, data, names
-from lgr2_ros.control.limits import CommandLimiter, LimitConfig
+from lgr2_ros.envs.limits import CommandLimiter, LimitConfig
 from lgr2_ros.graph.bridge import SimBridgeCore
 from lgr2_ros.graph.controller import ControllerCore
 from lgr2_ros.graph.planner import PlannerCore

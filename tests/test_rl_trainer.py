@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from lgr2_ros.envs import make as make_env
+from lgr2_ros.envs.limits import ControllerLimits
 from lgr2_ros.rl.algos.registry import load_policy
 from lgr2_ros.rl.core.config import load_config, make_config
 from lgr2_ros.rl.core.policy_io import PolicyLoadError
@@ -153,3 +154,28 @@ def test_progress_bars_written_to_a_log_redraw_once_a_minute(monkeypatch) -> Non
     assert bar_interval() < 1.0
     monkeypatch.setattr("sys.stderr", _Stream(tty=False))
     assert bar_interval() == LOG_BAR_INTERVAL_S >= 30.0
+
+
+def test_controller_limits_put_every_episode_through_the_clamp(tmp_path: Path) -> None:
+    """controller_limits: training and evaluation act through the controller node's limiter."""
+    trainer = Trainer(
+        "reach", "sac", 0, tiny(200, controller_limits=True), tmp_path, progress=False, tensorboard=False
+    )
+    assert isinstance(trainer.env, ControllerLimits) and isinstance(trainer.eval_env, ControllerLimits)
+    limits = trainer.env.limiter.config
+    sent: list[np.ndarray] = []
+    for wrapper in (trainer.env, trainer.eval_env):
+        inner_step = wrapper.env.step
+
+        def spy(action, inner_step=inner_step):
+            sent.append(np.asarray(action, dtype=float))
+            return inner_step(action)
+
+        wrapper.env.step = spy
+    trainer.train()
+    speeds = np.array([np.linalg.norm(a[:3]) * limits.action_scale / limits.dt for a in sent])
+    assert len(sent) >= 200 and speeds.max() <= limits.max_speed + 1e-9
+    assert speeds.max() > 0.9 * limits.max_speed  # random warm-up actions do reach the cap
+    meta = json.loads((tmp_path / "policy" / "metadata.json").read_text())
+    assert meta["controller_limits"] is True
+    trainer.close()

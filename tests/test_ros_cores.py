@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
-from lgr2_ros.control.limits import CommandLimiter, LimitConfig, LimitedPolicy, Watchdog
+from lgr2_ros.control.watchdog import Watchdog
+from lgr2_ros.envs.limits import CommandLimiter, ControllerLimits, LimitConfig
 from lgr2_ros.graph.bridge import LockstepGate, SimBridgeCore
 from lgr2_ros.graph.controller import SubgoalPairing
 from lgr2_ros.graph.planner import PlannerCore
@@ -43,28 +45,36 @@ def test_limiter_passes_small_commands_unchanged_and_stop_holds_the_gripper() ->
         LimitConfig(max_speed=0.0)
 
 
-class _FullSpeed:
-    """A policy that always asks for the full action on every axis (faster than the limits)."""
+class _Recorder(gym.Env):
+    """Records the actions it is stepped with."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,))
+    action_space = gym.spaces.Box(-1.0, 1.0, (4,))
 
     def __init__(self) -> None:
-        self.resets = 0
+        self.actions: list[np.ndarray] = []
 
-    def reset(self) -> None:
-        self.resets += 1
+    def reset(self, *, seed=None, options=None):
+        return np.zeros(1), {}
 
-    def act(self, obs) -> np.ndarray:
-        return np.array([1.0, 1.0, 1.0, 0.5])
+    def step(self, action):
+        self.actions.append(np.asarray(action))
+        return np.zeros(1), 0.0, False, False, {}
 
 
-def test_limited_policy_ramps_up_to_the_speed_limit_and_starts_again_after_reset() -> None:
+def test_controller_limits_ramp_up_to_the_speed_limit_and_start_again_after_reset() -> None:
     cfg = LimitConfig(max_speed=1.0, max_accel=10.0)
-    inner = _FullSpeed()
-    p = LimitedPolicy(inner, cfg)
-    speeds = [np.linalg.norm(p.act({})[:3]) * cfg.action_scale / cfg.dt for _ in range(5)]
+    inner = _Recorder()
+    env = ControllerLimits(inner, cfg)
+    env.reset()
+    for _ in range(5):
+        env.step(np.array([1.0, 1.0, 1.0, 0.5]))
+    speeds = [np.linalg.norm(a[:3]) * cfg.action_scale / cfg.dt for a in inner.actions]
     assert speeds == pytest.approx([0.4, 0.8, 1.0, 1.0, 1.0])  # 0.4 m/s per tick, then the cap
-    p.reset()
-    assert inner.resets == 1
-    assert np.linalg.norm(p.act({})[:3]) * cfg.action_scale / cfg.dt == pytest.approx(0.4)
+    env.reset()
+    env.step(np.array([1.0, 1.0, 1.0, 0.5]))
+    assert np.linalg.norm(inner.actions[-1][:3]) * cfg.action_scale / cfg.dt == pytest.approx(0.4)
+    assert inner.actions[-1][3] == 0.5
 
 
 def test_watchdog_reports_stale_and_never_seen_inputs() -> None:

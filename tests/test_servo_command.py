@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lgr2_ros.control.limits import CommandLimiter, LimitConfig
 from lgr2_ros.control.servo import (
     TwistGripperJoin,
     action_of_twist,
@@ -14,6 +13,7 @@ from lgr2_ros.control.servo import (
     twist_of_action,
     twist_problem,
 )
+from lgr2_ros.envs.limits import CommandLimiter, LimitConfig
 from lgr2_ros.world import workspace as ws
 
 

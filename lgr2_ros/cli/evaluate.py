@@ -53,6 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lgr2_ros.envs import make as make_env
+    from lgr2_ros.envs.limits import ControllerLimits, LimitConfig
     from lgr2_ros.envs.sim_to_real import SimToReal, SimToRealOptions
     from lgr2_ros.rl.algos.registry import load_policy
     from lgr2_ros.rl.core.config import parse_overrides
@@ -88,11 +89,9 @@ def run(args: argparse.Namespace) -> int:
         faults = parse_overrides(args.sim_to_real)
         if faults:
             env = SimToReal(env, SimToRealOptions.from_dict(faults))
-        policy = load_policy(args.policy, env=env, task=task)
         if args.controller_limits:
-            from lgr2_ros.control.limits import LimitConfig, LimitedPolicy
-
-            policy = LimitedPolicy(policy, LimitConfig.for_task(task))
+            env = ControllerLimits(env, LimitConfig.for_task(task))
+        policy = load_policy(args.policy, env=env, task=task)
     except (PolicyLoadError, ValueError) as exc:  # RewardParamsError and an unknown task included
         print(f"lgr2 evaluate: {exc}", file=sys.stderr)
         return 2

@@ -1,5 +1,6 @@
-"""The controller's safety core (no ROS): command limits after the policy, watchdog, NaN guard."""
+"""The controller's safety core (no ROS): the watchdog, the Servo command; the limits are in
+``lgr2_ros.envs.limits``, shared with training and evaluation."""
 
-from lgr2_ros.control.limits import CommandLimiter, LimitConfig, Watchdog
+from lgr2_ros.control.watchdog import Watchdog
 
-__all__ = ["CommandLimiter", "LimitConfig", "Watchdog"]
+__all__ = ["Watchdog"]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lgr2_ros.control.limits import CommandLimiter
+from lgr2_ros.envs.limits import CommandLimiter
 from lgr2_ros.world import workspace as ws
 
 # The controller's and the bridge's ``command_interface``: /lgr2/gripper_cmd, or twist + gripper.

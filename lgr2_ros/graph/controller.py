@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lgr2_ros.control.limits import CommandLimiter
+from lgr2_ros.envs.limits import CommandLimiter
 from lgr2_ros.graph.policies import LowLevel
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot, snapshot_is_finite
 

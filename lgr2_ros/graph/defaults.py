@@ -18,8 +18,8 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from lgr2_msgs_py import names
-from lgr2_ros.control.limits import LimitConfig
 from lgr2_ros.control.servo import COMMAND_INTERFACES
+from lgr2_ros.envs.limits import LimitConfig
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.tasks import TASKS as TASK_SPECS
 

@@ -41,8 +41,9 @@ from std_msgs.msg import Float64MultiArray, String
 
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_publisher, for_topic
-from lgr2_ros.control.limits import CommandLimiter, LimitConfig, Watchdog
 from lgr2_ros.control.servo import servo_twist
+from lgr2_ros.control.watchdog import Watchdog
+from lgr2_ros.envs.limits import CommandLimiter, LimitConfig
 from lgr2_ros.graph.controller import ControllerCore, SubgoalPairing
 from lgr2_ros.graph.policies import make_low_level
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot

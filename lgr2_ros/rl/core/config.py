@@ -92,6 +92,9 @@ class Config:
     extra: dict = field(default_factory=dict)
     # training episodes see the block as a camera does, with randomized dynamics (envs.sim_to_real)
     sim_to_real: dict = field(default_factory=dict)
+    # every action (training and evaluation) through the controller node's speed and acceleration
+    # limits at their defaults (envs.limits), so the policy learns the arm it will drive on the graph
+    controller_limits: bool = False
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

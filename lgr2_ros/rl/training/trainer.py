@@ -32,6 +32,7 @@ import torch
 from tqdm import tqdm
 
 from lgr2_ros.envs import make as make_env
+from lgr2_ros.envs.limits import ControllerLimits, LimitConfig
 from lgr2_ros.envs.sim_to_real import SimToReal, SimToRealOptions
 from lgr2_ros.rl.algos.base import Algorithm
 from lgr2_ros.rl.algos.registry import algorithm_class
@@ -109,6 +110,10 @@ class Trainer:
             self.eval_env = self.env if env_factory is not None else make_env(task)
         except gym.error.Error as e:  # an unknown or unregistered gymnasium id
             raise ValueError(f"task {task!r}: {e}") from None
+        if cfg.controller_limits:  # the clamp is part of the arm: every episode acts through it
+            limits = LimitConfig.for_task(task)
+            self.env = ControllerLimits(self.env, limits)
+            self.eval_env = self.env if env_factory is not None else ControllerLimits(self.eval_env, limits)
         self.algo: Algorithm = algorithm_class(algo)(self.env, task, cfg, seed)
         # training episodes only; evaluation and the algorithm's own demonstrations start as usual
         self.train_env: gym.Env = self.env
@@ -334,6 +339,7 @@ class Trainer:
             {
                 "training_steps": c["steps"],
                 "eval_success": self.last_eval.get("success_rate"),
+                **({"controller_limits": True} if cfg.controller_limits else {}),
                 **(
                     {
                         "sim_to_real": cfg.sim_to_real,

@@ -1,16 +1,22 @@
-"""Limits applied to every command after the policy, whatever the policy outputs.
+"""The controller's command limits, as an arm's actuator applies them after any policy.
 
 The 4-d action moves the gripper target by ``action * action_scale`` metres per control
 tick, so an xyz action is a Cartesian velocity ``a * action_scale / dt``. The limiter
 bounds the speed (norm, direction kept) and the change of velocity between ticks
 (acceleration), and replaces non-finite output by a stop. A stop (watchdog, NaN) is not
 acceleration limited: stopping at once is the safe reaction.
+
+It lives with the environments because it is part of what a policy acts through: the
+controller node applies it on the graph, ``ControllerLimits`` in an environment (training
+with ``controller_limits: true``, ``lgr2 evaluate --controller-limits``), the same code.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from lgr2_ros.world import workspace as ws
@@ -102,47 +108,21 @@ class CommandLimiter:
         return np.array([*(v * c.dt / c.action_scale), self.grip]), reasons
 
 
-class LimitedPolicy:
-    """A policy whose actions pass the controller's limiter, as they do on the deployed graph.
+class ControllerLimits(gym.ActionWrapper):
+    """``env`` whose actions pass the controller's limiter first, as they do on the deployed graph.
 
-    Lets an in-process evaluation show what the limits cost a policy trained without them.
+    A policy trained through it learns under the clamp; evaluated through it, one trained
+    without shows what the limits cost. The limiter's memory (the last velocity) starts at rest
+    with every episode.
     """
 
-    def __init__(self, policy, config: LimitConfig | None = None) -> None:
-        self.policy = policy
+    def __init__(self, env: gym.Env, config: LimitConfig) -> None:
+        super().__init__(env)
         self.limiter = CommandLimiter(config)
 
-    def reset(self) -> None:
-        self.policy.reset()
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         self.limiter.reset()
+        return self.env.reset(**kwargs)
 
-    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        return self.limiter.limit(self.policy.act(obs))[0]
-
-
-class Watchdog:
-    """Ages of named inputs on a monotonic clock; an input older than its timeout is stale.
-
-    Receipt times, not message stamps, are compared: with use_sim_time a dead simulator
-    also stops /clock, and a stamp-based age would then never grow.
-    """
-
-    def __init__(self, timeouts: dict[str, float]) -> None:
-        self.timeouts = dict(timeouts)
-        self._seen: dict[str, float] = {}
-
-    def set_timeout(self, timeout: float) -> None:
-        """The same ``timeout`` for every input from now on (<= 0 disables the watchdog)."""
-        self.timeouts = dict.fromkeys(self.timeouts, float(timeout))
-
-    def feed(self, name: str, now: float) -> None:
-        self._seen[name] = now
-
-    def forget(self, name: str) -> None:
-        self._seen.pop(name, None)
-
-    def stale(self, now: float) -> list[str]:
-        """Names never seen or older than their timeout (a timeout <= 0 disables that input)."""
-        return [
-            n for n, t in self.timeouts.items() if t > 0 and (n not in self._seen or now - self._seen[n] > t)
-        ]
+    def action(self, action: Any) -> np.ndarray:
+        return self.limiter.limit(action)[0]
