@@ -20,6 +20,7 @@ def test_policies_are_shipped() -> None:
     assert {f"{f.parent.name}/{f.name}" for f in FOLDERS} >= {
         "reach/sac",
         "maze/lgr2",
+        "bin/lgr2",
         "pick_place/l2r",
         "pick_place/lgr2",
     }
@@ -54,5 +55,13 @@ def test_shipped_maze_policy_crosses_the_rooms() -> None:
     """LGR2 with the maze_layout encoding: 0.99 on 100 fresh episodes when shipped; 20 of them here."""
     env = make_env("maze")
     policy = load_policy(POLICIES / "maze" / "lgr2", env=env, task="maze")
+    result = evaluate(env, policy, episodes=20, seed=2_000_000)
+    assert result["success_rate"] >= 0.8
+
+
+def test_shipped_bin_policy_drops_the_block_in_the_bin() -> None:
+    """LGR2 on bin: 0.80 on 100 fresh episodes when shipped (0.90 on the first 20, run here)."""
+    env = make_env("bin")
+    policy = load_policy(POLICIES / "bin" / "lgr2", env=env, task="bin")
     result = evaluate(env, policy, episodes=20, seed=2_000_000)
     assert result["success_rate"] >= 0.8
