@@ -51,6 +51,10 @@ class MetricsLog:
         self.rows = [r for r in self.rows if (s := _step(r)) is not None and s <= step]
         self._rewrite()
 
+    def last_step(self) -> int | None:
+        """The step of the last row that has a readable one (None without any)."""
+        return next((s for r in reversed(self.rows) if (s := _step(r)) is not None), None)
+
     def append(self, row: dict) -> None:
         new = [k for k in row if k not in self.fields]
         self.rows.append(row)

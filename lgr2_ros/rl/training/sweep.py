@@ -28,7 +28,6 @@ runs the task, and a run the driver cannot see the policy of is reported as fail
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import logging
@@ -51,6 +50,7 @@ from tqdm import tqdm
 from lgr2_ros.rl.algos.options import parse_options
 from lgr2_ros.rl.algos.registry import ALGORITHMS, algorithm_class
 from lgr2_ros.rl.core.config import PRESETS, Config, changed_keys, make_config, parse_overrides
+from lgr2_ros.rl.training.metrics import MetricsLog
 from lgr2_ros.rl.training.trainer import METRICS_CSV, RESUMABLE_CHANGES, bar_interval
 from lgr2_ros.world.tasks import spec as task_spec
 
@@ -286,10 +286,8 @@ def evaluated_steps(folder: Path) -> int:
     """The step of a run's last evaluation in its metrics.csv, 0 before the first or without a
     readable one: the sweep's progress bar counts these, since one run can take hours."""
     try:
-        with (folder / METRICS_CSV).open(newline="") as f:
-            rows = list(csv.DictReader(f))
-        return int(float(rows[-1]["step"]))
-    except (OSError, csv.Error, UnicodeDecodeError, IndexError, KeyError, TypeError, ValueError):
+        return MetricsLog(folder / METRICS_CSV).last_step() or 0
+    except (OSError, ValueError):  # unreadable (MetricsLog names it): no progress to count
         return 0
 
 
