@@ -85,6 +85,7 @@ class Probe:
         self.node = rclpy.create_node(f"probe_{os.getpid()}")
         self.lock = threading.Lock()
         self.received: dict[str, list[tuple[float, object]]] = {}
+        self.subscriptions: dict[str, object] = {}
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -101,7 +102,15 @@ class Probe:
             with self.lock:
                 self.received[topic].append((time.monotonic(), msg))
 
-        self.node.create_subscription(msg_type, topic, cb, for_topic(topic))
+        self.subscriptions[topic] = self.node.create_subscription(msg_type, topic, cb, for_topic(topic))
+
+    def hears(self, topic: str, node: str) -> bool:
+        """The listened ``topic`` is matched to every publisher of it, ``node``'s among them: what
+        ``node`` publishes from now on (a volatile event sent once) reaches the probe."""
+        pubs = self.node.get_publishers_info_by_topic(topic)
+        return any(p.node_name == node for p in pubs) and self.subscriptions[
+            topic
+        ].get_publisher_count() >= len(pubs)
 
     def messages(self, topic: str) -> list[tuple[float, object]]:
         with self.lock:

@@ -200,6 +200,8 @@ def test_perception_takes_its_extrinsics_from_tf_then_the_topic_then_the_paramet
                 pub.publish(msg)
             return uses()
 
+        # its one 'extrinsics' event is volatile: the probe hears the node before it gets a frame
+        wait_for(lambda: probe.hears(names.STATUS, "perception"), 30, "perception's status")
         wait_for(publish_frames, 60, f"perception using its {source} extrinsics", step=0.2)
         probe.clear(names.PERCEIVED_BIN_POSE)  # frames perceived before the source in use was settled
         wait_for(

@@ -383,8 +383,7 @@ class Evaluate(Lgr2Node):
     def _run_episode(self, index: int, info: dict) -> dict:
         """The episode itself; ``info`` gets its seed and start stamp as they become known."""
         self.sim.pause(True)
-        self.sim.set_parameters({"seed": int(self.param("seed")) + index})
-        ep = self.sim.reset()
+        ep = self.sim.reset(int(self.param("seed")) + index)
         info["seed"] = ep["seed"]
         text = instruction_for(self.task, ep)
         with self._lock:

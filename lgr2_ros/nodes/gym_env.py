@@ -102,10 +102,8 @@ class RosGraphEnv(gym.Env):
         if options:
             raise ValueError("reset options do not travel over the graph; use the bridge's seed")
         super().reset(seed=seed)
-        if seed is not None:
-            self.node.sim.set_parameters({"seed": int(seed)})
         before = self.node.latest.stamp_ns if self.node.latest is not None else -1
-        ep = self.node.sim.reset()
+        ep = self.node.sim.reset(None if seed is None else int(seed))
         self.goal = np.asarray(ep["goal"], dtype=float)
         self.builder.reset()
         self._tick = self._wait_tick(max(before, int(ep["stamp_ns"]) - 1))

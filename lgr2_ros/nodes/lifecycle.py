@@ -28,6 +28,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from lifecycle_msgs.msg import State, Transition, TransitionDescription
 from lifecycle_msgs.srv import ChangeState, GetAvailableStates, GetAvailableTransitions, GetState
+from rclpy.client import Client
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
 from rclpy.node import Node
@@ -36,6 +37,7 @@ from rclpy.task import Future
 from lgr2_msgs_py import convert, names
 from lgr2_msgs_py.qos import for_topic
 from lgr2_ros.argtypes import at_least
+from lgr2_ros.nodes import _service
 
 # the state machine's trigger for each transition a change_state request may name
 _TRIGGERS = {
@@ -50,6 +52,14 @@ _TRIGGERS = {
 # the error a node's hook raises to refuse a transition (its message is the reason)
 REFUSALS = (ValueError, RuntimeError, OSError)
 STATUS_EVENT = "lifecycle"
+# the state each transition label a driver sends ends in
+_GOALS = {
+    "configure": "inactive",
+    "activate": "active",
+    "deactivate": "inactive",
+    "cleanup": "unconfigured",
+    "shutdown": "finalized",
+}
 
 
 class Managed(Protocol):
@@ -232,6 +242,7 @@ class Driver:
         self.node, self.timeout = node, timeout
         self._reasons: dict[str, str] = {}
         self._lock = threading.Lock()
+        self._clients: dict[str, Client] = {}
         self._status = node.create_subscription(
             DiagnosticArray, names.STATUS, self._on_status, for_topic(names.STATUS)
         )
@@ -242,33 +253,51 @@ class Driver:
                 with self._lock:
                     self._reasons[s.node] = s.message
 
-    def _call(self, srv_type: type, service: str, request: Any) -> Any:
-        client = self.node.create_client(srv_type, service)
-        try:
-            deadline = time.monotonic() + self.timeout
-            while not client.service_is_ready():
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f"{service} is not available after {self.timeout:g} s")
-                time.sleep(0.02)
-            future = client.call_async(request)
-            while not future.done():
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f"{service} did not answer within {self.timeout:g} s")
-                time.sleep(0.005)
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+    def _client(self, srv_type: type, service: str) -> Client:
+        """One client per service for the driver's life: a fresh one per call would meet the
+        unmatched-answer race (see _service) on every call."""
+        if service not in self._clients:
+            self._clients[service] = self.node.create_client(srv_type, service)
+        return self._clients[service]
 
     def state(self, node: str) -> str:
-        return self._call(GetState, f"/{node.lstrip('/')}/get_state", GetState.Request()).current_state.label
+        service = f"/{node.lstrip('/')}/get_state"
+        client = self._client(GetState, service)
+        _service.wait_ready(client, self.timeout, "get state")
+        req = GetState.Request()
+        return _service.answer(
+            client, lambda: client.call_async(req), self.timeout, "get state"
+        ).current_state.label
 
     def change(self, node: str, transition: str) -> None:
-        """One transition by label (configure, activate, ...); RuntimeError with the reason if refused."""
+        """One transition by label (configure, activate, ...); RuntimeError with the reason if refused.
+
+        A transition is not sent twice (the second would be refused): while its answer is out,
+        the node's state is asked instead, and reaching the transition's goal state is success.
+        """
         name = node.lstrip("/")
         self._hear_status_of(name)
         self._reason(name)  # an older refusal is not this one's reason
-        req = ChangeState.Request(transition=Transition(label=transition))
-        if self._call(ChangeState, f"/{name}/change_state", req).success:
+        client = self._client(ChangeState, f"/{name}/change_state")
+        _service.wait_ready(client, self.timeout, transition)
+        future = client.call_async(ChangeState.Request(transition=Transition(label=transition)))
+        deadline = time.monotonic() + self.timeout
+        ask_at = time.monotonic() + _service.RETRY_AFTER_S
+        try:
+            while not future.done():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(
+                        f"{transition}: {client.srv_name} did not answer within {self.timeout:g} s"
+                    )
+                if time.monotonic() > ask_at:
+                    if self.state(name) == _GOALS[transition]:
+                        return
+                    ask_at = time.monotonic() + _service.RETRY_AFTER_S
+                time.sleep(0.005)
+        finally:
+            if not future.done():
+                client.remove_pending_request(future)
+        if future.result().success:
             return
         deadline = time.monotonic() + 1.0  # the reason's status may trail the answer
         while (reason := self._reason(name)) is None and time.monotonic() < deadline:
