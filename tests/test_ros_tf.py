@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import signal
 import subprocess
@@ -165,19 +166,26 @@ def test_perception_takes_its_extrinsics_from_tf_then_the_topic_then_the_paramet
     probe.publisher(names.CAMERA_POSE, PoseStamped).publish(
         convert.pose_to_msg(data.Pose(stamp, cam_pos + topic_off, cam_quat))
     )
-    frames = {
-        names.CAMERA_INFO: (
-            CameraInfo,
-            convert.intrinsics_to_msg(
-                data.Intrinsics(
-                    stamp, info.width, info.height, info.fx, info.fy, info.cx, info.cy, CAMERA_FRAME
-                )
-            ),
-        ),
-        names.COLOR_IMAGE: (Image, convert.color_to_msg(data.Image(stamp, rgb, CAMERA_FRAME))),
-        names.DEPTH_IMAGE: (Image, convert.depth_to_msg(data.Image(stamp, depth_mm, CAMERA_FRAME))),
+    intrinsics = data.Intrinsics(0, info.width, info.height, info.fx, info.fy, info.cx, info.cy, CAMERA_FRAME)
+    pubs = {
+        topic: probe.publisher(topic, ty)
+        for topic, ty in (
+            (names.CAMERA_INFO, CameraInfo),
+            (names.COLOR_IMAGE, Image),
+            (names.DEPTH_IMAGE, Image),
+        )
     }
-    pubs = {topic: (probe.publisher(topic, ty), msg) for topic, (ty, msg) in frames.items()}
+    sent: list[int] = []  # a new stamp per frame: perception answers a re-sent stamp as it did before
+
+    def publish_frame() -> None:
+        t = stamp + 40_000_000 * len(sent)
+        sent.append(t)
+        pubs[names.CAMERA_INFO].publish(
+            convert.intrinsics_to_msg(dataclasses.replace(intrinsics, stamp_ns=t))
+        )
+        pubs[names.COLOR_IMAGE].publish(convert.color_to_msg(data.Image(t, rgb, CAMERA_FRAME)))
+        pubs[names.DEPTH_IMAGE].publish(convert.depth_to_msg(data.Image(t, depth_mm, CAMERA_FRAME)))
+
     probe.listen(names.PERCEIVED_BIN_POSE, PoseStamped)
     probe.listen(names.STATUS, convert.DiagnosticArray)
     extrinsics = [*(cam_pos + param_off).tolist(), *cam_quat.tolist()]
@@ -196,8 +204,7 @@ def test_perception_takes_its_extrinsics_from_tf_then_the_topic_then_the_paramet
             return any(s.values.get("source") == src for s in statuses(probe, "perception", "extrinsics"))
 
         def publish_frames() -> bool:
-            for pub, msg in pubs.values():
-                pub.publish(msg)
+            publish_frame()
             return uses()
 
         # its one 'extrinsics' event is volatile: the probe hears the node before it gets a frame
@@ -208,7 +215,7 @@ def test_perception_takes_its_extrinsics_from_tf_then_the_topic_then_the_paramet
             lambda: publish_frames() and probe.messages(names.PERCEIVED_BIN_POSE), 20, "a pose", step=0.2
         )
         seen = convert.pose_from_msg(probe.messages(names.PERCEIVED_BIN_POSE)[-1][1])
-        assert seen.stamp_ns == stamp
+        assert seen.stamp_ns in sent
         assert np.linalg.norm(seen.position - (bin_pos + expected_off)) < 0.01, (
             source,
             seen.position,

@@ -42,12 +42,16 @@ from lgr2_msgs_py.qos import for_topic
 from lgr2_ros.argtypes import at_least
 from lgr2_ros.graph.defaults import GraphChoices, graph_params
 from lgr2_ros.graph.supervisor import Graph
+from lgr2_ros.nodes._matched import matched_peers
 from lgr2_ros.nodes.lifecycle import Driver
 from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.world import workspace as ws
 
 INSTRUCTION = "pick up the block and hold it at x 1.35, y 0.80, z 0.55"
 PING, PONG = "/lgr2_bench/ping", "/lgr2_bench/pong"
+# stats windows a measurement needs: the first two are start-up, then at least two to measure
+MIN_WINDOWS = 4
+WINDOWS_GRACE_S = 60.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -86,7 +90,7 @@ def _measure(
                 with lock:
                     stats.append(s.values)
 
-    node.create_subscription(DiagnosticArray, names.STATUS, on_status, for_topic(names.STATUS))
+    status = node.create_subscription(DiagnosticArray, names.STATUS, on_status, for_topic(names.STATUS))
     pub = node.create_publisher(String, names.INSTRUCTION, for_topic(names.INSTRUCTION))
     ex = SingleThreadedExecutor()
     ex.add_node(node)
@@ -97,9 +101,8 @@ def _measure(
             Driver(node, 60.0).activate([n for n in ("sim_bridge", "controller") if n in nodes])
         deadline = time.monotonic() + 60
         while not (
-            {"language", "planner"}
-            <= {i.node_name for i in node.get_subscriptions_info_by_topic(names.INSTRUCTION)}
-            and node.get_publishers_info_by_topic(names.EE_POSE)
+            {"language", "planner"} <= (matched_peers(node, pub) or set())
+            and "sim_bridge" in (matched_peers(node, status) or set())
         ):
             if time.monotonic() > deadline or graph.failed():
                 raise RuntimeError(f"the graph did not come up: {graph.failed()}")
@@ -107,7 +110,7 @@ def _measure(
         pub.publish(String(data=INSTRUCTION))
         with lock:
             first = len(stats)
-        time.sleep(seconds)
+        _wait_for_windows(stats, first, lock, seconds, graph, mode)
         if rt_priority > 0:
             normal = [n for n in ("sim_bridge", "controller") if not _is_fifo(graph.procs[n].pid)]
             if normal:
@@ -119,6 +122,27 @@ def _measure(
         spin.join(timeout=2.0)
         node.destroy_node()
         graph.stop()
+
+
+def _wait_for_windows(
+    stats: list[dict[str, str]], first: int, lock: threading.Lock, seconds: float, graph: Graph, mode: str
+) -> None:
+    """``seconds``, and on until MIN_WINDOWS stats windows came with the graph ticking through
+    them (a loaded machine is slow to start it), at most WINDOWS_GRACE_S more."""
+    end = time.monotonic() + seconds
+    deadline = end + WINDOWS_GRACE_S
+    while True:
+        with lock:
+            got = stats[first:]
+        ticking = len(got) >= MIN_WINDOWS and int(got[-1]["ticks"]) > int(got[0]["ticks"])
+        if time.monotonic() >= end and ticking:
+            return
+        if time.monotonic() > deadline or graph.failed():
+            raise RuntimeError(
+                f"the {mode} graph did not tick through {MIN_WINDOWS} stats windows in "
+                f"{seconds + WINDOWS_GRACE_S:g} s ({len(got)} came; failed: {graph.failed() or 'none'})"
+            )
+        time.sleep(0.05)
 
 
 def _adapter_steps_per_s(seconds: float, task: str, log_dir: Path) -> tuple[float, float]:

@@ -58,6 +58,7 @@ from lgr2_ros.bagio.recorder import BagRecorder
 from lgr2_ros.graph.episodes import instruction_for, max_ticks
 from lgr2_ros.graph.state import KITCHEN_GOAL_INDEX, required_inputs
 from lgr2_ros.nodes._common import Lgr2Node
+from lgr2_ros.nodes._matched import matched_peers
 from lgr2_ros.nodes._sim_client import SimClient, StopRequestedError
 from lgr2_ros.rl.core.records import dumps, policy_identity
 from lgr2_ros.rl.core.reward_task import check_reward_task
@@ -303,8 +304,9 @@ class Evaluate(Lgr2Node):
                 self._wake.wait(min(left, 0.05))
 
     def wait_for_graph(self, timeout: float = 60.0) -> None:
-        """Until the language and planner nodes listen to instructions (publishing earlier loses
-        them) and every per-tick topic the episode metrics read has a matched publisher here.
+        """Until the language and planner nodes listen to instructions, matched to our publisher
+        (publishing earlier loses them), and every per-tick topic the episode metrics read has a
+        matched publisher here.
 
         Seeing a node in the graph is not being matched to it: under load, DDS can match the
         controller to sim_bridge well before to us, and a short episode would then be scored
@@ -315,9 +317,9 @@ class Evaluate(Lgr2Node):
             metric_topics.append(self._achieved_topic)
         deadline = time.monotonic() + timeout
         while True:
-            listeners = {i.node_name for i in self.get_subscriptions_info_by_topic(names.INSTRUCTION)}
+            listeners = matched_peers(self, self.instruction_pub) or set()
             missing = [
-                f"{n} subscribing to {names.INSTRUCTION}"
+                f"{n} subscribing to {names.INSTRUCTION} (and matched to us)"
                 for n in ("language", "planner")
                 if n not in listeners
             ]

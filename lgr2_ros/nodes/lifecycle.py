@@ -38,6 +38,7 @@ from lgr2_msgs_py import convert, names
 from lgr2_msgs_py.qos import for_topic
 from lgr2_ros.argtypes import at_least
 from lgr2_ros.nodes import _service
+from lgr2_ros.nodes._matched import matched_peers
 
 # the state machine's trigger for each transition a change_state request may name
 _TRIGGERS = {
@@ -309,8 +310,7 @@ class Driver:
         without its status a refusal is still raised, only without the reason)."""
         deadline = time.monotonic() + within
         while time.monotonic() < deadline:
-            pubs = self.node.get_publishers_info_by_topic(names.STATUS)
-            if any(p.node_name == node for p in pubs) and self._status.get_publisher_count() >= len(pubs):
+            if node in (matched_peers(self.node, self._status) or set()):
                 return
             time.sleep(0.02)
 
