@@ -51,7 +51,7 @@ def _frames(n: int = 3, h: int = 120, w: int = 160) -> list[np.ndarray]:
 
 
 def _png() -> bytes:
-    fig = figures._figure(2.0, 1.5)
+    fig = figures.figure(2.0, 1.5)
     ax = fig.add_subplot(1, 1, 1)
     ax.plot([0, 1, 2], [0, 1, 0.5])
     return figures.png(fig)

@@ -41,7 +41,8 @@ def method_colors(methods: Sequence[str]) -> dict[str, tuple]:
     return {m: cmap(i % cmap.N) for i, m in enumerate(methods)}
 
 
-def _figure(width: float, height: float):
+def figure(width: float, height: float):
+    """A figure on its own Agg canvas (no pyplot state: safe in threads and Ray workers)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -72,7 +73,7 @@ def curves_png(
     """Success over environment steps on one task: per method the IQM over its runs with a 95 %
     band (a marker with an error bar where only the final score is known)."""
     wide = len(series) > 8
-    fig = _figure(8.6 if wide else 6.4, 3.8)
+    fig = figure(8.6 if wide else 6.4, 3.8)
     ax = fig.add_subplot(1, 1, 1)
     for method, s in series.items():
         color = colors.get(method)
@@ -113,7 +114,7 @@ def profile_png(
     from rliable import plot_utils
 
     wide = len(profiles) > 8
-    fig = _figure(8.6 if wide else 6.4, 3.8)
+    fig = figure(8.6 if wide else 6.4, 3.8)
     ax = fig.add_subplot(1, 1, 1)
     plot_utils.plot_performance_profiles(
         dict(profiles),
