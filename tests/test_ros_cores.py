@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -12,7 +14,7 @@ from lgr2_ros.graph.bridge import LockstepGate, SimBridgeCore
 from lgr2_ros.graph.controller import SubgoalPairing
 from lgr2_ros.graph.planner import PlannerCore
 from lgr2_ros.graph.policies import PassThroughPlanner
-from lgr2_ros.graph.state import ObservationBuilder, Snapshot, TickAssembler
+from lgr2_ros.graph.state import ObservationBuilder, Snapshot, TickAssembler, snapshot_is_finite
 
 
 def test_limiter_bounds_speed_and_acceleration_for_any_input() -> None:
@@ -122,6 +124,24 @@ def test_latest_pairing_answers_at_once_with_a_recent_subgoal_and_waits_without_
     assert len(p._states) == SubgoalPairing.PENDING
     with pytest.raises(ValueError, match="subgoal_sync"):
         SubgoalPairing("newest", 15)
+
+
+def test_a_snapshot_is_finite_only_when_every_array_it_has_is() -> None:
+    full = Snapshot(
+        1,
+        np.zeros(3),
+        np.zeros(2),
+        np.zeros(3),
+        np.array([0.0, 0, 0, 1]),
+        np.zeros(3),
+        *[np.zeros(n) for n in (9, 9, 3, 21, 20)],
+    )
+    assert snapshot_is_finite(full) and snapshot_is_finite(Snapshot(1, np.zeros(3)))
+    for name in [f.name for f in dataclasses.fields(Snapshot)][1:]:
+        for bad in (np.nan, np.inf):
+            arr = getattr(full, name).copy()
+            arr[-1] = bad
+            assert not snapshot_is_finite(dataclasses.replace(full, **{name: arr})), name
 
 
 def test_tick_assembler_pairs_by_stamp_in_any_order_and_drops_old_ticks() -> None:

@@ -357,5 +357,14 @@ class ObservationBuilder:
         return {"observation": obs, "achieved_goal": self.achieved(s), "desired_goal": goal.copy()}
 
 
+_ARRAY_FIELDS = tuple(f.name for f in dataclasses.fields(Snapshot) if f.name != "stamp_ns")
+
+
 def snapshot_is_finite(s: Snapshot) -> bool:
-    return all(v is None or bool(np.all(np.isfinite(v))) for v in dataclasses.astuple(s)[1:])
+    """Every array the snapshot has is finite. Per tick on the control path, so it reads the
+    fields in place (``dataclasses.astuple`` deep-copies each array: ~70 us a tick)."""
+    for name in _ARRAY_FIELDS:
+        v = getattr(s, name)
+        if v is not None and not np.isfinite(v).all():
+            return False
+    return True
