@@ -47,6 +47,10 @@ planner:
     # bringup --mode lockstep --perception --poses perceived sets it and camera_rate_hz)
     perception_sync: latest
     camera_rate_hz: 0.0
+    # the paper's hardware trick: every velocity in the observation this value (m/s); set it
+    # for the controller too, whose observation is the same
+    use_fixed_velocity: false
+    fixed_velocity: 0.0
 
 controller:
   ros__parameters:

@@ -31,6 +31,8 @@ _STATE_INPUTS: dict[str, Any] = {
     "tool_frame": names.TOOL_FRAME,
     "perception_sync": "latest",
     "camera_rate_hz": 0.0,
+    "use_fixed_velocity": False,
+    "fixed_velocity": 0.0,
 }
 
 NODE_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -82,8 +84,6 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "rt_priority": 0,
         "watchdog_period": 0.02,
         "subgoal_sync": "latest",
-        "use_fixed_velocity": False,
-        "fixed_velocity": 0.0,
         "command_interface": "lgr2",
         "servo_twist_topic": names.SERVO_TWIST,
         "gripper_command_topic": names.GRIPPER_COMMANDS,
@@ -155,6 +155,10 @@ _CAMERA_RATE = ParamInfo(
     0.0,
     100.0,
 )
+_USE_FIXED_VELOCITY = ParamInfo(
+    "replace the observation's velocities by fixed_velocity (set it on planner and controller alike)"
+)
+_FIXED_VELOCITY = ParamInfo("the velocity (m/s) the observation gets with use_fixed_velocity", -10.0, 10.0)
 _LIFECYCLE = ParamInfo(
     "a managed (lifecycle) node: starts unconfigured, runs only while active (ros2 lifecycle set)"
 )
@@ -242,6 +246,8 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
         "tool_frame": _TOOL_FRAME,
         "perception_sync": _PERCEPTION_SYNC,
         "camera_rate_hz": _CAMERA_RATE,
+        "use_fixed_velocity": _USE_FIXED_VELOCITY,
+        "fixed_velocity": _FIXED_VELOCITY,
     },
     "controller": {
         "task": _TASK,
@@ -275,10 +281,8 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
             "stamp: wait for the subgoal of the tick's stamp (lockstep); latest: the newest subgoal",
             choices=("latest", "stamp"),
         ),
-        "use_fixed_velocity": ParamInfo("replace the observation's velocities by fixed_velocity"),
-        "fixed_velocity": ParamInfo(
-            "the velocity (m/s) the observation gets with use_fixed_velocity", -10.0, 10.0
-        ),
+        "use_fixed_velocity": _USE_FIXED_VELOCITY,
+        "fixed_velocity": _FIXED_VELOCITY,
         "command_interface": ParamInfo(
             "the arm command: lgr2 (/lgr2/gripper_cmd only) or servo (also a MoveIt Servo twist and a "
             "gripper command)",

@@ -27,6 +27,12 @@ from lgr2_ros.world.maze_layout import MazeLayout
 from lgr2_ros.world.tasks import spec as task_spec
 
 
+def fixed_velocity(node: Lgr2Node) -> float | None:
+    """The velocity every observation entry gets (``use_fixed_velocity``, the paper's hardware
+    trick), or None: planner and controller build the same observation."""
+    return float(node.param("fixed_velocity")) if node.param("use_fixed_velocity") else None
+
+
 class StateInputs:
     """Per-tick snapshots of the task's state topics; ``poses`` picks ground truth or perception.
 

@@ -49,7 +49,7 @@ from lgr2_ros.graph.policies import make_low_level
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot
 from lgr2_ros.nodes._common import Lgr2Node, main_of
 from lgr2_ros.nodes._servo_io import command_interface, servo_topics
-from lgr2_ros.nodes._state_inputs import StateInputs
+from lgr2_ros.nodes._state_inputs import StateInputs, fixed_velocity
 from lgr2_ros.world.maze_layout import MazeLayout
 from lgr2_ros.world.tasks import spec as task_spec
 
@@ -59,8 +59,7 @@ class Controller(Lgr2Node):
         self.watchdog_stops = 0  # before the diagnostics timer can read it
         super().__init__("controller")
         task = self.param("task")
-        fixed = float(self.param("fixed_velocity")) if self.param("use_fixed_velocity") else None
-        self.builder = ObservationBuilder(task, fixed_velocity=fixed)
+        self.builder = ObservationBuilder(task, fixed_velocity=fixed_velocity(self))
         tick = task_spec(task)
         limits = LimitConfig.for_task(
             task, max_speed=self.param("max_speed"), max_accel=self.param("max_accel")

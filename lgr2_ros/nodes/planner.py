@@ -24,7 +24,7 @@ from lgr2_ros.graph.planner import PlannerCore
 from lgr2_ros.graph.policies import make_high_level
 from lgr2_ros.graph.state import ObservationBuilder, Snapshot, snapshot_is_finite
 from lgr2_ros.nodes._common import Lgr2Node, main_of
-from lgr2_ros.nodes._state_inputs import StateInputs
+from lgr2_ros.nodes._state_inputs import StateInputs, fixed_velocity
 from lgr2_ros.rl.core.reward_task import check_reward_task
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.maze_layout import MazeLayout
@@ -40,7 +40,7 @@ class Planner(Lgr2Node):
             k = k or task_spec(self.task).k
         self.high, k = make_high_level(spec, self.task, k)  # k = 0: the policy's own k
         k = k or task_spec(self.task).k
-        self.builder = ObservationBuilder(self.task)
+        self.builder = ObservationBuilder(self.task, fixed_velocity=fixed_velocity(self))
         # the kitchen's goals are joint values, not places: labelled so, and no goal markers
         self.goal_frame = names.KITCHEN_GOAL_FRAME if self.task == "kitchen" else names.WORLD_FRAME
         self.core = PlannerCore(self.task, k, self.high, self.builder)
