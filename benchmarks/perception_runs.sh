@@ -8,6 +8,9 @@
 #   defaults: 20 episodes, pick_place, policies/pick_place/lgr2, seed 0 (episode i: seed + i),
 #   640 x 480 images. The line records the perception settings the lockstep rule gave the nodes
 #   (image_reliability, perception_sync: lgr2_ros.graph.defaults.perception_sync).
+# CONTROLLER_LIMITS="MAX_SPEED MAX_ACCEL" (environment) sets the controller's limits (default: the
+# graph's, 1 m/s and 25 m/s^2; "10 1000" leaves every action of the policy as it is);
+# FIXED_VELOCITY=V gives planner and controller use_fixed_velocity with V (the paper's trick).
 # Run one at a time: the graph is CPU-bound (rendering) and lockstep perception lags by as many
 # ticks as the machine is slow.
 set -euo pipefail
@@ -33,6 +36,27 @@ params=runs/perception/$name.params.yaml
   echo "evaluate:"
   echo "  ros__parameters:"
   echo "    record_images: false"
+  if [[ -n ${CONTROLLER_LIMITS:-}${FIXED_VELOCITY:-} ]]; then
+    echo "controller:"
+    echo "  ros__parameters:"
+  fi
+  if [[ -n ${CONTROLLER_LIMITS:-} ]]; then
+    read -r max_speed max_accel <<< "$CONTROLLER_LIMITS"
+    [[ $max_speed == *.* ]] || max_speed+=.0 # the parameters are doubles
+    [[ $max_accel == *.* ]] || max_accel+=.0
+    echo "    max_speed: $max_speed"
+    echo "    max_accel: $max_accel"
+  fi
+  if [[ -n ${FIXED_VELOCITY:-} ]]; then
+    fixed=$FIXED_VELOCITY
+    [[ $fixed == *.* ]] || fixed+=.0
+    echo "    use_fixed_velocity: true"
+    echo "    fixed_velocity: $fixed"
+    echo "planner:"
+    echo "  ros__parameters:"
+    echo "    use_fixed_velocity: true"
+    echo "    fixed_velocity: $fixed"
+  fi
   if [[ -n $filter ]]; then
     echo "perception:"
     echo "  ros__parameters:"
@@ -56,6 +80,6 @@ print(json.dumps({'image_reliability': g['perception'].get('image_reliability', 
                   'perception_sync': g['controller'].get('perception_sync', 'latest')})[1:-1])")
 echo "{\"name\": \"$name\", \"task\": \"$task\", \"poses\": \"$poses\", \"camera_rate_hz\": $hz," \
   "\"width\": $width, \"height\": $height, $settings," \
-  "\"filter\": \"${filter:-default}\", \"seed\": $seed, \"wall_s\": $wall, \"load_at_start\": $load," \
+  "\"filter\": \"${filter:-default}\", \"controller_limits\": \"${CONTROLLER_LIMITS:-default}\", \"fixed_velocity\": \"${FIXED_VELOCITY:-none}\", \"seed\": $seed, \"wall_s\": $wall, \"load_at_start\": $load," \
   "\"cpu\": \"$cpu\", \"summary\": $line}" >> results/perception/runs.jsonl
 tail -n 1 results/perception/runs.jsonl
