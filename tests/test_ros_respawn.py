@@ -82,26 +82,28 @@ def _logs(tmp_path: Path) -> str:
     )
 
 
-def _bag_times(bag: Path) -> tuple[list[tuple[int, int]], list[tuple[int, str, str]]]:
-    """(bag time, tick stamp) of every /lgr2/ee_pose, (bag time, event, episode) of evaluate's statuses."""
+def _bag_times(bag: Path) -> tuple[list[tuple[int, int]], list[tuple[int, int]], list[tuple[int, str, dict]]]:
+    """(bag time, tick stamp) of every /lgr2/ee_pose and /lgr2/subgoal, (bag time, event, values)
+    of evaluate's statuses."""
     from rosbags.rosbag2 import Reader
 
     from lgr2_ros.bagio.recorder import typestore
 
     store = typestore()
-    ticks, events = [], []
+    ticks, subgoals, events = [], [], []
     with Reader(bag) as reader:
-        wanted = [c for c in reader.connections if c.topic in (names.EE_POSE, names.STATUS)]
+        wanted = [c for c in reader.connections if c.topic in (names.EE_POSE, names.SUBGOAL, names.STATUS)]
         for conn, t, raw in reader.messages(connections=wanted):
             m = store.deserialize_cdr(raw, conn.msgtype)
-            if conn.topic == names.EE_POSE:
-                ticks.append((t, m.header.stamp.sec * 10**9 + m.header.stamp.nanosec))
+            if conn.topic in (names.EE_POSE, names.SUBGOAL):
+                stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                (ticks if conn.topic == names.EE_POSE else subgoals).append((t, stamp))
                 continue
             for st in m.status:
                 kv = {v.key: v.value for v in st.values}
                 if st.name == "evaluate":
-                    events.append((t, kv.get(names.STATUS_EVENT_KEY, ""), kv.get("episode", "")))
-    return ticks, events
+                    events.append((t, kv.get(names.STATUS_EVENT_KEY, ""), kv))
+    return ticks, subgoals, events
 
 
 def _check_summary(tmp_path: Path, node: str, pid: int, killed_at: int) -> dict:
@@ -140,14 +142,20 @@ def test_kill_9_of_the_planner_faults_one_episode_holds_the_arm_and_the_rest_run
     assert p.returncode == 0, _logs(tmp_path)
     fault = _check_summary(tmp_path, "planner", pid, killed_at)
     # held still: from the kill until the next episode starts (the respawn takes at least its
-    # 1 s delay, hundreds of lockstep ticks), at most the tick in flight and its answer come
-    ticks, events = _bag_times(tmp_path / "bag")
-    (resumed,) = [t for t, e, i in events if e == "episode_start" and i == str(fault["episode"] + 1)]
+    # 1 s delay, hundreds of lockstep ticks) no tick goes past the dead planner's last subgoal but
+    # the one answering it. Counted by stamps, not by when the recorder got them: on a loaded
+    # machine it takes in ticks from before the kill after it.
+    ticks, subgoals, events = _bag_times(tmp_path / "bag")
+    ((resumed, start),) = [
+        (t, int(kv["start_ns"]))
+        for t, e, kv in events
+        if e == "episode_start" and kv.get("episode") == str(fault["episode"] + 1)
+    ]
     assert resumed - killed_at > 1_000_000_000
-    last = max((s for t, s in ticks if t <= killed_at), default=-1)
-    moved = {s for t, s in ticks if killed_at < t < resumed and s > last}
-    assert len(moved) <= 2, sorted(moved)
-    between = [e for t, e, i in events if killed_at < t < resumed]
+    last_subgoal = max(s for _, s in subgoals if s < start)  # the next episode's reset tick is start
+    moved = {s for _, s in ticks if last_subgoal < s < start}
+    assert len(moved) <= 2, (last_subgoal, sorted(moved))
+    between = [e for t, e, _ in events if killed_at < t < resumed]
     assert "fault" in between and "recovered" in between
 
 
