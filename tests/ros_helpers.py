@@ -107,10 +107,9 @@ class Probe:
     def hears(self, topic: str, node: str) -> bool:
         """The listened ``topic`` is matched to every publisher of it, ``node``'s among them: what
         ``node`` publishes from now on (a volatile event sent once) reaches the probe."""
-        pubs = self.node.get_publishers_info_by_topic(topic)
-        return any(p.node_name == node for p in pubs) and self.subscriptions[
-            topic
-        ].get_publisher_count() >= len(pubs)
+        from lgr2_ros.nodes._matched import matched_peers
+
+        return node in (matched_peers(self.node, self.subscriptions[topic]) or set())
 
     def messages(self, topic: str) -> list[tuple[float, object]]:
         with self.lock:
