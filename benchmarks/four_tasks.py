@@ -81,6 +81,8 @@ def cell(folder: Path, task: str, method: str, row: dict[str, str] | None) -> li
 
 def table(experiments: dict[str, Path]) -> str:
     rows = {task: by_method(folder) for task, folder in experiments.items()}
+    # each (task, method) once: its cell reads every run's metrics.csv for the wall-clock
+    cells = {(t, m): cell(experiments[t], t, m, rows[t].get(m)) for t in experiments for m in METHODS}
     out = []
     for label, i in (
         ("success at the budget (mean ± std over seeds; seeds × steps)", 0),
@@ -92,8 +94,7 @@ def table(experiments: dict[str, Path]) -> str:
         out += [f"**{label}**", "", "| method | " + " | ".join(experiments) + " |"]
         out.append("|---" * (len(experiments) + 1) + "|")
         for m in METHODS:
-            cells = [cell(experiments[t], t, m, rows[t].get(m))[i] for t in experiments]
-            out.append(f"| `{m}` | " + " | ".join(cells) + " |")
+            out.append(f"| `{m}` | " + " | ".join(cells[t, m][i] for t in experiments) + " |")
         out.append("")
     return "\n".join(out)
 
