@@ -238,6 +238,10 @@ def test_bench_ros_prints_ticks_and_latency_percentiles() -> None:
     assert d["gym_through_ros_steps_per_s"] > 0
     # the floor under the graph, measured in the same run: a bare rclpy round trip
     assert 0 < d["pingpong_ms_p50"] <= d["pingpong_ms_p99"] and d["pingpong_samples"] >= 25
+    assert (
+        0 < d["pingpong_events_ms_p50"] <= d["pingpong_events_ms_p99"] and d["pingpong_events_samples"] >= 25
+    )
+    assert d["executor"] == "events"  # the nodes' default
     assert d["latency_p50_over_pingpong"] > 0 and d["lockstep_tick_over_pingpong_p50"] > 0
 
 
@@ -439,7 +443,7 @@ def test_train_fine_tunes_through_the_graph_and_evaluate_runs_there(tmp_path) ->
 EXECUTABLES = {
     "sim_bridge": {"task": "maze", "mode": "lockstep", "seed": 4},
     "perception": {"task": "pick_place", "use_sim_time": False},
-    "language": {"task": "maze", "backend": "rules"},
+    "language": {"task": "maze", "backend": "rules", "executor": "single_threaded"},  # rclpy's default
     "planner": {"task": "bin", "k": 4},
     "controller": {"task": "maze", "max_speed": 0.5},
     "evaluate": {"task": "maze", "episodes": 0},

@@ -43,7 +43,15 @@ from pathlib import Path
 from lgr2_ros.argtypes import at_least
 from lgr2_ros.control.servo import COMMAND_INTERFACES
 from lgr2_ros.graph import params_files
-from lgr2_ros.graph.defaults import MODES, PERCEPTION_CAMERA_RATE_HZ, POSES, TASKS, GraphChoices, graph_params
+from lgr2_ros.graph.defaults import (
+    EXECUTORS,
+    MODES,
+    PERCEPTION_CAMERA_RATE_HZ,
+    POSES,
+    TASKS,
+    GraphChoices,
+    graph_params,
+)
 from lgr2_ros.graph.supervisor import Death, Graph, Respawn, RespawnPolicy, Supervisor
 
 MANAGED = ("sim_bridge", "controller")  # the managed nodes of --lifecycle, in activation order
@@ -113,6 +121,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=COMMAND_INTERFACES,
         help="the arm command of controller and sim_bridge: lgr2 (/lgr2/gripper_cmd) or servo (a MoveIt "
         "Servo twist and a gripper forward-command topic; see docs/ros.md)",
+    )
+    parser.add_argument(
+        "--executor",
+        default=d.executor,
+        choices=EXECUTORS,
+        help="every node's executor: events (rclpy's EventsExecutor, the lower latency) or "
+        "single_threaded (rclpy's default)",
     )
     parser.add_argument(
         "--lifecycle",

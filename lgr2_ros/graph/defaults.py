@@ -23,6 +23,8 @@ from lgr2_ros.envs.limits import LimitConfig
 from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.tasks import TASKS as TASK_SPECS
 
+EXECUTORS = ("events", "single_threaded")  # the ``executor`` parameter's choices (nodes/_common.py)
+
 # how planner and controller read the state (nodes/_state_inputs.py): the same for both
 _STATE_INPUTS: dict[str, Any] = {
     "policy": "expert",
@@ -56,6 +58,7 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "gripper_command_topic": names.GRIPPER_COMMANDS,
         "servo_frame": names.BASE_FRAME,
         "lifecycle": False,
+        "executor": "events",
     },
     "perception": {
         "task": "pick_place",
@@ -68,12 +71,14 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "filter_lead": ws.CONTROL_DT,
         "image_reliability": "best_effort",  # a RealSense driver's; lockstep: reliable
         "perception_sync": "latest",  # lockstep: stamp (a pose for every frame)
+        "executor": "events",
     },
-    "language": {"task": "pick_place", "backend": "rules"},
+    "language": {"task": "pick_place", "backend": "rules", "executor": "events"},
     "planner": {
         "task": "pick_place",
         "k": 0,
         **_STATE_INPUTS,
+        "executor": "events",
     },
     "controller": {
         "task": "pick_place",
@@ -89,6 +94,7 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "gripper_command_topic": names.GRIPPER_COMMANDS,
         "servo_frame": names.BASE_FRAME,
         "lifecycle": False,
+        "executor": "events",
     },
     "evaluate": {
         "task": "pick_place",
@@ -159,6 +165,11 @@ _USE_FIXED_VELOCITY = ParamInfo(
     "replace the observation's velocities by fixed_velocity (set it on planner and controller alike)"
 )
 _FIXED_VELOCITY = ParamInfo("the velocity (m/s) the observation gets with use_fixed_velocity", -10.0, 10.0)
+_EXECUTOR = ParamInfo(
+    "the process's executor: events (rclpy's EventsExecutor: lower latency) or single_threaded "
+    "(rclpy's default)",
+    choices=EXECUTORS,
+)
 _LIFECYCLE = ParamInfo(
     "a managed (lifecycle) node: starts unconfigured, runs only while active (ros2 lifecycle set)"
 )
@@ -203,6 +214,7 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
         "gripper_command_topic": _GRIPPER_TOPIC,
         "servo_frame": _SERVO_FRAME,
         "lifecycle": _LIFECYCLE,
+        "executor": _EXECUTOR,
     },
     "perception": {
         "task": _TASK,
@@ -232,10 +244,12 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
             "pose, held), for consumers that wait for it (lockstep); latest: detections only",
             choices=("latest", "stamp"),
         ),
+        "executor": _EXECUTOR,
     },
     "language": {
         "task": _TASK,
         "backend": ParamInfo("translator backend: rules, openai, llama_cpp, ..."),
+        "executor": _EXECUTOR,
     },
     "planner": {
         "task": _TASK,
@@ -248,6 +262,7 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
         "camera_rate_hz": _CAMERA_RATE,
         "use_fixed_velocity": _USE_FIXED_VELOCITY,
         "fixed_velocity": _FIXED_VELOCITY,
+        "executor": _EXECUTOR,
     },
     "controller": {
         "task": _TASK,
@@ -292,6 +307,7 @@ PARAM_INFO: dict[str, dict[str, ParamInfo]] = {
         "gripper_command_topic": _GRIPPER_TOPIC,
         "servo_frame": _SERVO_FRAME,
         "lifecycle": _LIFECYCLE,
+        "executor": _EXECUTOR,
     },
     "evaluate": {
         "task": _TASK,
@@ -357,6 +373,7 @@ class GraphChoices:
     seconds (the evaluate node excepted); no node parameter.
     ``lifecycle``: the bridge and the controller start as managed nodes (``lifecycle:=true``,
     given only then) and the launcher drives them to active (configure, then activate).
+    ``executor``: every spinning node's (given only when not the default, as command_interface).
     """
 
     task: str = _BRIDGE["task"]
@@ -378,6 +395,7 @@ class GraphChoices:
     respawn: bool = True
     respawn_delay: float = 1.0
     lifecycle: bool = False
+    executor: str = _CONTROLLER["executor"]
 
 
 # A realtime watchdog waits at least this many of the task's ticks: a timeout shorter than the
@@ -424,6 +442,7 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
     nodes: dict[str, dict[str, Any]] = {}
     interface = {"command_interface": c.command_interface} if c.command_interface != "lgr2" else {}
     managed = {"lifecycle": True} if c.lifecycle else {}
+    spin = {"executor": c.executor} if c.executor != _CONTROLLER["executor"] else {}
     perceiving, consuming = perception_sync(c, camera)
     if c.sim:
         nodes["sim_bridge"] = {
@@ -437,9 +456,10 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
             "rt_priority": c.rt_priority,
             **interface,
             **managed,
+            **spin,
         }
-    nodes["language"] = {"task": c.task, "backend": c.backend}
-    nodes["planner"] = {"task": c.task, "policy": c.policy, "poses": c.poses, **consuming, **sim_time}
+    nodes["language"] = {"task": c.task, "backend": c.backend, **spin}
+    nodes["planner"] = {"task": c.task, "policy": c.policy, "poses": c.poses, **consuming, **sim_time, **spin}
     nodes["controller"] = {
         "task": c.task,
         "policy": c.policy,
@@ -450,9 +470,10 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
         **interface,
         **managed,
         **sim_time,
+        **spin,
     }
     if c.perception:
-        nodes["perception"] = {"task": c.task, **perceiving, **sim_time}
+        nodes["perception"] = {"task": c.task, **perceiving, **sim_time, **spin}
     if c.evaluate > 0:
         nodes["evaluate"] = {
             "task": c.task,
@@ -495,7 +516,13 @@ def choices_from_strings(values: Mapping[str, str]) -> GraphChoices:
                 kw[f.name] = kind(text)
         except ValueError:
             raise ValueError(f"{f.name}:={text!r}: expected {_EXPECTED[kind]}") from None
-    checked = (("task", TASKS), ("mode", MODES), ("poses", POSES), ("command_interface", COMMAND_INTERFACES))
+    checked = (
+        ("task", TASKS),
+        ("mode", MODES),
+        ("poses", POSES),
+        ("command_interface", COMMAND_INTERFACES),
+        ("executor", EXECUTORS),
+    )
     for name, allowed in checked:
         if name in kw and kw[name] not in allowed:
             raise ValueError(f"{name}:={kw[name]!r}: one of {', '.join(allowed)}")

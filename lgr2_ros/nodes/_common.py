@@ -21,8 +21,10 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.context import Context
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter_service import ParameterService
 from rclpy.publisher import Publisher
@@ -32,7 +34,7 @@ from rclpy.subscription import Subscription
 from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
 from lgr2_ros.graph import diagnostics as diag
-from lgr2_ros.graph.defaults import NODE_DEFAULTS, PARAM_INFO, ParamInfo
+from lgr2_ros.graph.defaults import EXECUTORS, NODE_DEFAULTS, PARAM_INFO, ParamInfo
 from lgr2_ros.nodes.lifecycle import Lifecycle
 
 _TYPES = {
@@ -371,16 +373,46 @@ def _type_name(msg_type: type) -> str:
     return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
+SPIN_WAKE_S = 0.2  # the spin loop looks at the context (shutdown) and a managed node's end this often
+
+
+def make_executor(kind: str, context: Context | None = None) -> Executor:
+    """An executor by name (EXECUTORS; a node's ``executor`` parameter).
+
+    ``events``: rclpy's EventsExecutor (``rclpy.experimental``, C++), which takes each ready
+    message from the middleware's event queue instead of rebuilding a wait set per callback
+    (docs/ros.md: the control loop's latency, before and after). ``single_threaded``: rclpy's
+    default, for a user who distrusts an experimental executor.
+    """
+    if kind not in EXECUTORS:
+        raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {kind!r}")
+    return EventsExecutor(context=context) if kind == "events" else SingleThreadedExecutor(context=context)
+
+
+def spin_until(executor: Executor, context: Context, done: Callable[[], bool] = lambda: False) -> None:
+    """Spin until the context shuts down or ``done()``, one callback at a time, never ``spin()``:
+    the EventsExecutor's ``spin()`` holds Python's GIL while it waits (measured with rclpy 7.1:
+    the node's parameter thread never ran), its ``spin_once`` releases it."""
+    with contextlib.suppress(ExternalShutdownException):  # the context shut down mid-wait
+        while context.ok() and not done():
+            executor.spin_once(timeout_sec=SPIN_WAKE_S)
+
+
 def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Init, spin, and exit 0 on Ctrl-C / SIGTERM; the node's ``close()`` (if any) runs last."""
+    """Init, spin on the node's ``executor``, and exit 0 on Ctrl-C / SIGTERM; the node's
+    ``close()`` (if any) runs last."""
     rclpy.init(args=sys.argv if args is None else args)
     node = None
+    executor = None
     code = 0
     try:
         node = factory()
         managed = node.lifecycle if isinstance(node, Lgr2Node) else None
-        if managed is not None:  # its transitions run as tasks on this executor from the first request
-            rclpy.get_global_executor().add_node(node)
+        executor = make_executor(
+            node.get_parameter("executor").value if node.has_parameter("executor") else "single_threaded",
+            node.context,
+        )
+        executor.add_node(node)  # a managed node's transitions run as tasks on it from the first request
         if isinstance(node, Lgr2Node):
             node.serve()
         # The start-up heap (imports, models) lives as long as the process: keeping it out of
@@ -388,12 +420,9 @@ def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         gc.freeze()
         if isinstance(node, Lgr2Node) and node.has_parameter("rt_priority"):
             node.use_realtime_priority(int(node.param("rt_priority")))
-        if managed is None:
-            rclpy.spin(node)
-        else:
-            rclpy.spin_until_future_complete(node, managed.finalized)
-            if managed.finalized.done():  # the shutdown's answer leaves before the endpoints go
-                time.sleep(node.FINALIZED_LINGER_S)
+        spin_until(executor, node.context, lambda: managed is not None and managed.finalized.done())
+        if managed is not None and managed.finalized.done():  # its shutdown's answer leaves first
+            time.sleep(node.FINALIZED_LINGER_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, RuntimeError) as e:
@@ -403,6 +432,8 @@ def main_of(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             print(f"{sys.argv[0]}: {e}", file=sys.stderr)
             code = 2
     finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:

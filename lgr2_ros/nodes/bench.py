@@ -13,9 +13,13 @@ adapter's env steps per second through a lockstep bridge against the same task i
 With ``--lifecycle`` sim_bridge and controller run as managed nodes (``lifecycle:=true``),
 driven to active before each measurement: what the state machine costs a tick.
 
+``--executor`` picks every node's executor (default: events).
+
 The floor under the graph is measured in the same run: a bare rclpy PoseStamped ping-pong
 between this process and an echo process (``pingpong_ms_p50`` / ``_p99``, round trip, normal
-scheduling, at the control rate), and the graph's figures as multiples of it (``*_over_pingpong``).
+scheduling, at the control rate, rclpy's default executor at both ends), and the graph's figures
+as multiples of it (``*_over_pingpong``); ``pingpong_events_ms_*``: the same with the
+EventsExecutor at both ends.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -40,8 +45,9 @@ from std_msgs.msg import String
 from lgr2_msgs_py import convert, names
 from lgr2_msgs_py.qos import for_topic
 from lgr2_ros.argtypes import at_least
-from lgr2_ros.graph.defaults import GraphChoices, graph_params
+from lgr2_ros.graph.defaults import EXECUTORS, GraphChoices, graph_params
 from lgr2_ros.graph.supervisor import Graph
+from lgr2_ros.nodes._common import make_executor, spin_until
 from lgr2_ros.nodes._matched import matched_peers
 from lgr2_ros.nodes.lifecycle import Driver
 from lgr2_ros.rl.core.records import dumps
@@ -70,13 +76,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="sim_bridge and controller as managed (lifecycle) nodes, activated before measuring",
     )
+    parser.add_argument(
+        "--executor",
+        default=GraphChoices.executor,
+        choices=EXECUTORS,
+        help="the graph's executor (every node's ``executor`` parameter)",
+    )
 
 
 def _measure(
-    mode: str, seconds: float, task: str, log_dir: Path, rt_priority: int = 0, lifecycle: bool = False
+    mode: str, seconds: float, log_dir: Path, choices: GraphChoices, rt_priority: int = 0
 ) -> list[dict[str, str]]:
     graph = Graph(log_dir / f"{mode}_{rt_priority}")
-    nodes = graph_params(GraphChoices(task=task, mode=mode, rt_priority=rt_priority, lifecycle=lifecycle))
+    nodes = graph_params(replace(choices, mode=mode, rt_priority=rt_priority))
     nodes["sim_bridge"]["stats_period"] = 1.0
     for node, params in nodes.items():
         graph.start(node, params)
@@ -97,7 +109,7 @@ def _measure(
     spin = threading.Thread(target=ex.spin, daemon=True)
     spin.start()
     try:
-        if lifecycle:
+        if choices.lifecycle:
             Driver(node, 60.0).activate([n for n in ("sim_bridge", "controller") if n in nodes])
         deadline = time.monotonic() + 60
         while not (
@@ -145,7 +157,7 @@ def _wait_for_windows(
         time.sleep(0.05)
 
 
-def _adapter_steps_per_s(seconds: float, task: str, log_dir: Path) -> tuple[float, float]:
+def _adapter_steps_per_s(seconds: float, task: str, log_dir: Path, executor: str) -> tuple[float, float]:
     """Random-action env steps per second through RosGraphEnv (lockstep bridge) and in-process."""
     import lgr2_ros.envs as lgr2_envs
     from lgr2_ros.nodes.gym_env import RosGraphEnv
@@ -165,7 +177,7 @@ def _adapter_steps_per_s(seconds: float, task: str, log_dir: Path) -> tuple[floa
     in_process = rate(local)
     local.close()
     graph = Graph(log_dir / "adapter")
-    graph.start("sim_bridge", {"task": task, "mode": "lockstep"})
+    graph.start("sim_bridge", {"task": task, "mode": "lockstep", "executor": executor})
     env = RosGraphEnv(task, timeout=60.0)
     try:
         through = rate(env)
@@ -175,26 +187,30 @@ def _adapter_steps_per_s(seconds: float, task: str, log_dir: Path) -> tuple[floa
     return through, in_process
 
 
-def echo_main() -> None:
+def echo_main(executor: str) -> None:
     """The other end of the ping-pong: every PoseStamped on PING back on PONG, until SIGINT."""
     rclpy.init()
     node = rclpy.create_node(f"bench_echo_{os.getpid()}", start_parameter_services=False)
     qos = for_topic(names.EE_POSE)
     pub = node.create_publisher(PoseStamped, PONG, qos)
     node.create_subscription(PoseStamped, PING, pub.publish, qos)
+    ex = make_executor(executor, node.context)
+    ex.add_node(node)
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        spin_until(ex, node.context)
+    except KeyboardInterrupt:
         pass
     finally:
+        ex.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown()
 
 
-def _pingpong(seconds: float) -> dict[str, float | int]:
-    """Round trips of a PoseStamped (the state messages' type and QoS) to an echo process, ms."""
+def _pingpong(seconds: float, executor: str) -> dict[str, float | int]:
+    """Round trips of a PoseStamped (the state messages' type and QoS) to an echo process, ms,
+    both ends on ``executor``."""
     echo = subprocess.Popen(
-        [sys.executable, "-c", "from lgr2_ros.nodes.bench import echo_main; echo_main()"],
+        [sys.executable, "-c", f"from lgr2_ros.nodes.bench import echo_main; echo_main({executor!r})"],
         start_new_session=True,
     )
     node = rclpy.create_node(f"bench_ping_{os.getpid()}", start_parameter_services=False)
@@ -208,9 +224,10 @@ def _pingpong(seconds: float) -> dict[str, float | int]:
 
     node.create_subscription(PoseStamped, PONG, on_pong, qos)
     pub = node.create_publisher(PoseStamped, PING, qos)
-    ex = SingleThreadedExecutor()
+    ex = make_executor(executor, node.context)
     ex.add_node(node)
-    spin = threading.Thread(target=ex.spin, daemon=True)
+    stop = threading.Event()
+    spin = threading.Thread(target=spin_until, args=(ex, node.context, stop.is_set), daemon=True)
     spin.start()
     rtt: list[float] = []
     try:
@@ -230,8 +247,9 @@ def _pingpong(seconds: float) -> dict[str, float | int]:
                 rtt.append((arrived[-1] - t0) * 1e3)
             time.sleep(ws.CONTROL_DT)
     finally:
-        ex.shutdown(timeout_sec=2.0)
+        stop.set()
         spin.join(timeout=2.0)
+        ex.shutdown(timeout_sec=2.0)
         node.destroy_node()
         echo.send_signal(2)
         try:
@@ -277,15 +295,14 @@ def run(args: argparse.Namespace) -> int:
     rclpy.init()
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            lock = _measure("lockstep", args.seconds, args.task, Path(tmp), lifecycle=args.lifecycle)
-            real = _measure("realtime", args.seconds, args.task, Path(tmp), lifecycle=args.lifecycle)
-            real_rt = (
-                _measure("realtime", args.seconds, args.task, Path(tmp), args.rt_priority, args.lifecycle)
-                if args.rt_priority > 0
-                else []
-            )
-            through, in_process = _adapter_steps_per_s(args.seconds / 2, args.task, Path(tmp))
-            floor = _pingpong(max(4.0, args.seconds))
+            c = GraphChoices(task=args.task, lifecycle=args.lifecycle, executor=args.executor)
+            lock = _measure("lockstep", args.seconds, Path(tmp), c)
+            real = _measure("realtime", args.seconds, Path(tmp), c)
+            rt = args.rt_priority
+            real_rt = _measure("realtime", args.seconds, Path(tmp), c, rt) if rt > 0 else []
+            through, in_process = _adapter_steps_per_s(args.seconds / 2, args.task, Path(tmp), args.executor)
+            floor = _pingpong(max(4.0, args.seconds), "single_threaded")
+            floor_events = _pingpong(max(4.0, args.seconds), "events")
     except (RuntimeError, TimeoutError) as e:  # the graph did not come up, no SCHED_FIFO, ...
         raise SystemExit(f"lgr2 bench ros: {e}") from None
     finally:
@@ -315,6 +332,7 @@ def run(args: argparse.Namespace) -> int:
     out = {
         "task": args.task,
         "lifecycle": args.lifecycle,
+        "executor": args.executor,
         "lockstep_ticks_per_s": round(tps, 1),
         "lockstep_realtime_factor": round(tps * ws.CONTROL_DT, 2),
         "lockstep_windows": len(rates),
@@ -322,6 +340,7 @@ def run(args: argparse.Namespace) -> int:
         "latency_rt_priority": args.rt_priority if real_rt else 0,
         **({f"{k}_normal_sched": v for k, v in normal.items()} if real_rt else {}),
         **floor,
+        **{k.replace("pingpong", "pingpong_events"): v for k, v in floor_events.items()},
         **ratios,
         "realtime_rate_hz": 1.0 / ws.CONTROL_DT,
         "gym_through_ros_steps_per_s": round(through, 1),
