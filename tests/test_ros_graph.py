@@ -220,15 +220,18 @@ def test_rt_priority_puts_every_thread_under_sched_fifo_or_says_why_not(procs) -
     assert os.sched_getparam(p.pid).sched_priority == 5
 
 
-def test_bench_ros_prints_ticks_and_latency_percentiles() -> None:
+@pytest.mark.parametrize("task", ["pick_place", "maze"])  # the instruction names each task's own goal
+def test_bench_ros_prints_ticks_and_latency_percentiles(task: str) -> None:
+    cmd = [sys.executable, "-m", "lgr2_ros.cli", "bench", "ros", "--seconds", "4", "--rt-priority", "0"]
     out = subprocess.run(
-        [sys.executable, "-m", "lgr2_ros.cli", "bench", "ros", "--seconds", "4", "--rt-priority", "0"],
+        [*cmd, "--task", task],
         capture_output=True,
         text=True,
         timeout=240,
         check=True,
     ).stdout
     d = json.loads(out.strip().splitlines()[-1])
+    assert d["task"] == task
     assert d["lockstep_ticks_per_s"] > 25  # faster than real time, whatever the machine's load
     assert 0 < d["latency_ms_p50"] <= d["latency_ms_p99"] <= d["latency_ms_max"]
     # The median command answers inside its 40 ms tick; the tail is the machine's (a CI box

@@ -42,10 +42,11 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
 
-from lgr2_msgs_py import convert, names
+from lgr2_msgs_py import convert, data, names
 from lgr2_msgs_py.qos import for_topic
 from lgr2_ros.argtypes import at_least
 from lgr2_ros.graph.defaults import EXECUTORS, GraphChoices, graph_params
+from lgr2_ros.graph.episodes import instruction_for
 from lgr2_ros.graph.supervisor import Graph
 from lgr2_ros.nodes._common import make_executor, spin_until
 from lgr2_ros.nodes._matched import matched_peers
@@ -53,7 +54,6 @@ from lgr2_ros.nodes.lifecycle import Driver
 from lgr2_ros.rl.core.records import dumps
 from lgr2_ros.world import workspace as ws
 
-INSTRUCTION = "pick up the block and hold it at x 1.35, y 0.80, z 0.55"
 PING, PONG = "/lgr2_bench/ping", "/lgr2_bench/pong"
 # stats windows a measurement needs: the first two are start-up, then at least two to measure
 MIN_WINDOWS = 4
@@ -102,6 +102,10 @@ def _measure(
                 with lock:
                     stats.append(s.values)
 
+    episode: list[str] = []  # the bridge's latched episode: the instruction names its goal
+    node.create_subscription(
+        String, names.EPISODE, lambda m: episode.append(m.data), for_topic(names.EPISODE)
+    )
     status = node.create_subscription(DiagnosticArray, names.STATUS, on_status, for_topic(names.STATUS))
     pub = node.create_publisher(String, names.INSTRUCTION, for_topic(names.INSTRUCTION))
     ex = SingleThreadedExecutor()
@@ -115,11 +119,12 @@ def _measure(
         while not (
             {"language", "planner"} <= (matched_peers(node, pub) or set())
             and "sim_bridge" in (matched_peers(node, status) or set())
+            and episode
         ):
             if time.monotonic() > deadline or graph.failed():
                 raise RuntimeError(f"the graph did not come up: {graph.failed()}")
             time.sleep(0.05)
-        pub.publish(String(data=INSTRUCTION))
+        pub.publish(String(data=instruction_for(choices.task, data.load_json("episode", episode[-1]))))
         with lock:
             first = len(stats)
         _wait_for_windows(stats, first, lock, seconds, graph, mode)
@@ -150,9 +155,16 @@ def _wait_for_windows(
         if time.monotonic() >= end and ticking:
             return
         if time.monotonic() > deadline or graph.failed():
+            ticks = int(got[-1]["ticks"]) - int(got[0]["ticks"]) if got else 0
+            why = (
+                f"; it ticked {ticks} times, then stopped: the episode ended (goal reached) and the bench "
+                "does not reset it, so it needs a task whose expert keeps the loop going (pick_place, bin)"
+                if ticks > 0
+                else ""
+            )
             raise RuntimeError(
                 f"the {mode} graph did not tick through {MIN_WINDOWS} stats windows in "
-                f"{seconds + WINDOWS_GRACE_S:g} s ({len(got)} came; failed: {graph.failed() or 'none'})"
+                f"{seconds + WINDOWS_GRACE_S:g} s ({len(got)} came; failed: {graph.failed() or 'none'}){why}"
             )
         time.sleep(0.05)
 
