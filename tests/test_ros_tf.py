@@ -224,3 +224,36 @@ def test_perception_takes_its_extrinsics_from_tf_then_the_topic_then_the_paramet
         node.send_signal(signal.SIGINT)
         node.wait(timeout=20)
         time.sleep(0.3)  # its endpoints leave the graph before the next one starts
+
+
+def test_realtime_markers_go_out_at_the_next_tick_not_beside_the_state(probe, procs) -> None:
+    """In realtime the scene (the maze's walls take ~6 ms to build) is published at the start of
+    the next tick, before its step, stamped with the tick it shows: about one tick period after
+    that tick's state, when its command has long been answered, instead of right behind it
+    (ticks of 200 ms here, so the probe's own lag on a loaded machine cannot blur the two)."""
+    from geometry_msgs.msg import PoseStamped
+    from visualization_msgs.msg import MarkerArray
+
+    from lgr2_ros.graph.markers import GRIPPER_PATH_NS, WALL_NS
+
+    probe.listen(names.MARKERS, MarkerArray)
+    probe.listen(names.EE_POSE, PoseStamped)
+    procs.node("sim_bridge", task="maze", mode="realtime", seed=3, rate_hz=5.0)  # 200 ms ticks
+
+    def pathed() -> list:
+        return [
+            (t, m)
+            for t, m in probe.messages(names.MARKERS)
+            if any(mk.ns == GRIPPER_PATH_NS for mk in m.markers)
+        ]
+
+    wait_for(lambda: len(pathed()) >= 5, 40, "five marker messages with the gripper's path")
+    state_at = {convert.stamp_ns(m.header.stamp): t for t, m in probe.messages(names.EE_POSE)}
+    gaps = []
+    for got_at, m in pathed():
+        stamp = convert.stamp_ns(m.markers[0].header.stamp)
+        assert any(mk.ns == WALL_NS for mk in m.markers)
+        if stamp in state_at:  # a state the probe heard (it may lose one on a loaded machine)
+            gaps.append(got_at - state_at[stamp])
+    assert len(gaps) >= 3, gaps
+    assert float(np.median(gaps)) > 0.1, gaps  # a 200 ms period later, not the ~6 ms of building

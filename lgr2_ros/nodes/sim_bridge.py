@@ -267,7 +267,9 @@ class SimBridge(Lgr2Node):
         self._unpublished = False
         if not resend:
             self.tick()
-            self._publish_markers(s)
+            self.scene.tick(s.ee, s.object_pos, s.bin_pos)
+            if self.mode == "lockstep":  # realtime: before the next step, outside the latency
+                self._publish_markers(t)
 
     def _publish_static(self, camera_pos: np.ndarray, camera_quat: np.ndarray, stamp: int) -> None:
         """/tf_static (one message, as tf2_ros' static broadcaster sends), when its transforms changed."""
@@ -291,12 +293,14 @@ class SimBridge(Lgr2Node):
         kettle = data.BodyState(t, pos, quat, lin, ang, child_frame_id=names.KETTLE_FRAME)
         self.pub[names.KITCHEN_KETTLE].publish(convert.body_to_msg(kettle))
 
-    def _publish_markers(self, s) -> None:
-        self.scene.tick(s.ee, s.object_pos, s.bin_pos)
+    def _publish_markers(self, stamp_ns: int) -> None:
+        """The scene and paths, every PUBLISH_PERIOD_S of wall time. Building them takes 1 ms
+        (pick_place) to 6 ms (the maze's walls) on an AMD EPYC: in realtime they go out at the
+        start of a tick, before its step, so no command waits behind them (docs/ros.md)."""
         now = time.monotonic()
         if now - self._markers_at >= markers.PUBLISH_PERIOD_S:
             self._markers_at = now
-            self.pub[names.MARKERS].publish(convert.markers_to_msg(self.scene.markers(s.stamp_ns)))
+            self.pub[names.MARKERS].publish(convert.markers_to_msg(self.scene.markers(stamp_ns)))
 
     def _publish_camera(self, t: int) -> None:
         rgb, depth_mm, info = self.core.render()
@@ -380,6 +384,8 @@ class SimBridge(Lgr2Node):
     def _realtime_tick(self) -> None:
         if self.paused:
             return
+        if not self._unpublished:  # the last published tick's scene, stamped with it
+            self._publish_markers(self.core.time_ns)
         now = time.monotonic()
         fresh = self._last_cmd is not None and now - self._last_cmd[0] <= float(self.param("cmd_timeout"))
         self._step(self._last_cmd[1] if fresh else np.array([0.0, 0.0, 0.0, self._grip]))
