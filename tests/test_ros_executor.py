@@ -4,6 +4,7 @@ wrong name refused with the choices (real rclpy, a private domain)."""
 from __future__ import annotations
 
 import subprocess
+import sys
 import threading
 import time
 
@@ -82,3 +83,10 @@ def test_every_spinning_node_declares_the_executor_and_a_wrong_one_exits_2_namin
     )
     assert r.returncode == 2, r.stderr
     assert "executor must be one of events, single_threaded, got 'bogus'" in r.stderr
+
+
+def test_an_rclpy_without_the_events_executor_gets_the_way_out(context, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "rclpy.experimental", None)  # as on an older ROS install
+    with pytest.raises(ValueError, match="use executor:=single_threaded"):
+        make_executor("events", context)
+    make_executor("single_threaded", context).shutdown()

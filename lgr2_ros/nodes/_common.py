@@ -24,7 +24,6 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.context import Context
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter_service import ParameterService
 from rclpy.publisher import Publisher
@@ -386,7 +385,15 @@ def make_executor(kind: str, context: Context | None = None) -> Executor:
     """
     if kind not in EXECUTORS:
         raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {kind!r}")
-    return EventsExecutor(context=context) if kind == "events" else SingleThreadedExecutor(context=context)
+    if kind == "single_threaded":
+        return SingleThreadedExecutor(context=context)
+    try:  # rclpy's experimental module: an older ROS install may lack it
+        from rclpy.experimental import EventsExecutor
+    except ImportError as e:
+        raise ValueError(
+            f"executor events needs rclpy's EventsExecutor ({e}): use executor:=single_threaded"
+        ) from None
+    return EventsExecutor(context=context)
 
 
 def spin_until(executor: Executor, context: Context, done: Callable[[], bool] = lambda: False) -> None:
