@@ -24,6 +24,7 @@ from lgr2_ros.world import workspace as ws
 from lgr2_ros.world.tasks import TASKS as TASK_SPECS
 
 EXECUTORS = ("events", "single_threaded")  # the ``executor`` parameter's choices (nodes/_common.py)
+_SPIN: dict[str, Any] = {"executor": EXECUTORS[0]}  # every node that spins (main_of) declares it
 
 # how planner and controller read the state (nodes/_state_inputs.py): the same for both
 _STATE_INPUTS: dict[str, Any] = {
@@ -58,7 +59,7 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "gripper_command_topic": names.GRIPPER_COMMANDS,
         "servo_frame": names.BASE_FRAME,
         "lifecycle": False,
-        "executor": "events",
+        **_SPIN,
     },
     "perception": {
         "task": "pick_place",
@@ -71,14 +72,14 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "filter_lead": ws.CONTROL_DT,
         "image_reliability": "best_effort",  # a RealSense driver's; lockstep: reliable
         "perception_sync": "latest",  # lockstep: stamp (a pose for every frame)
-        "executor": "events",
+        **_SPIN,
     },
-    "language": {"task": "pick_place", "backend": "rules", "executor": "events"},
+    "language": {"task": "pick_place", "backend": "rules", **_SPIN},
     "planner": {
         "task": "pick_place",
         "k": 0,
         **_STATE_INPUTS,
-        "executor": "events",
+        **_SPIN,
     },
     "controller": {
         "task": "pick_place",
@@ -94,7 +95,7 @@ NODE_DEFAULTS: dict[str, dict[str, Any]] = {
         "gripper_command_topic": names.GRIPPER_COMMANDS,
         "servo_frame": names.BASE_FRAME,
         "lifecycle": False,
-        "executor": "events",
+        **_SPIN,
     },
     "evaluate": {
         "task": "pick_place",
@@ -395,7 +396,7 @@ class GraphChoices:
     respawn: bool = True
     respawn_delay: float = 1.0
     lifecycle: bool = False
-    executor: str = _CONTROLLER["executor"]
+    executor: str = _SPIN["executor"]
 
 
 # A realtime watchdog waits at least this many of the task's ticks: a timeout shorter than the
@@ -442,7 +443,7 @@ def graph_params(c: GraphChoices) -> dict[str, dict[str, Any]]:
     nodes: dict[str, dict[str, Any]] = {}
     interface = {"command_interface": c.command_interface} if c.command_interface != "lgr2" else {}
     managed = {"lifecycle": True} if c.lifecycle else {}
-    spin = {"executor": c.executor} if c.executor != _CONTROLLER["executor"] else {}
+    spin = {"executor": c.executor} if c.executor != _SPIN["executor"] else {}
     perceiving, consuming = perception_sync(c, camera)
     if c.sim:
         nodes["sim_bridge"] = {
