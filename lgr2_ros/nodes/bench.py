@@ -156,15 +156,10 @@ def _wait_for_windows(
             return
         if time.monotonic() > deadline or graph.failed():
             ticks = int(got[-1]["ticks"]) - int(got[0]["ticks"]) if got else 0
-            why = (
-                f"; it ticked {ticks} times, then stopped: the episode ended (goal reached) and the bench "
-                "does not reset it, so it needs a task whose expert keeps the loop going (pick_place, bin)"
-                if ticks > 0
-                else ""
-            )
             raise RuntimeError(
                 f"the {mode} graph did not tick through {MIN_WINDOWS} stats windows in "
-                f"{seconds + WINDOWS_GRACE_S:g} s ({len(got)} came; failed: {graph.failed() or 'none'}){why}"
+                f"{seconds + WINDOWS_GRACE_S:g} s ({len(got)} came, {ticks} ticks in them; "
+                f"failed: {graph.failed() or 'none'})"
             )
         time.sleep(0.05)
 
@@ -218,9 +213,9 @@ def echo_main(executor: str) -> None:
         rclpy.try_shutdown()
 
 
-def _pingpong(seconds: float, executor: str) -> dict[str, float | int]:
+def _pingpong(seconds: float, executor: str, key: str = "pingpong") -> dict[str, float | int]:
     """Round trips of a PoseStamped (the state messages' type and QoS) to an echo process, ms,
-    both ends on ``executor``."""
+    both ends on ``executor``; ``key``: the figures' prefix."""
     echo = subprocess.Popen(
         [sys.executable, "-c", f"from lgr2_ros.nodes.bench import echo_main; echo_main({executor!r})"],
         start_new_session=True,
@@ -271,11 +266,11 @@ def _pingpong(seconds: float, executor: str) -> dict[str, float | int]:
             echo.wait()
     lat = np.array(rtt[5:])  # the first round trips include discovery and warm-up
     if not lat.size:
-        return {"pingpong_samples": 0}
+        return {f"{key}_samples": 0}
     return {
-        "pingpong_ms_p50": round(float(np.percentile(lat, 50)), 3),
-        "pingpong_ms_p99": round(float(np.percentile(lat, 99)), 3),
-        "pingpong_samples": int(lat.size),
+        f"{key}_ms_p50": round(float(np.percentile(lat, 50)), 3),
+        f"{key}_ms_p99": round(float(np.percentile(lat, 99)), 3),
+        f"{key}_samples": int(lat.size),
     }
 
 
@@ -314,7 +309,7 @@ def run(args: argparse.Namespace) -> int:
             real_rt = _measure("realtime", args.seconds, Path(tmp), c, rt) if rt > 0 else []
             through, in_process = _adapter_steps_per_s(args.seconds / 2, args.task, Path(tmp), args.executor)
             floor = _pingpong(max(4.0, args.seconds), "single_threaded")
-            floor_events = _pingpong(max(4.0, args.seconds), "events")
+            floor_events = _pingpong(max(4.0, args.seconds), "events", "pingpong_events")
     except (RuntimeError, TimeoutError) as e:  # the graph did not come up, no SCHED_FIFO, ...
         raise SystemExit(f"lgr2 bench ros: {e}") from None
     finally:
@@ -352,7 +347,7 @@ def run(args: argparse.Namespace) -> int:
         "latency_rt_priority": args.rt_priority if real_rt else 0,
         **({f"{k}_normal_sched": v for k, v in normal.items()} if real_rt else {}),
         **floor,
-        **{k.replace("pingpong", "pingpong_events"): v for k, v in floor_events.items()},
+        **floor_events,
         **ratios,
         "realtime_rate_hz": 1.0 / ws.CONTROL_DT,
         "gym_through_ros_steps_per_s": round(through, 1),
