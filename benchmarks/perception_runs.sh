@@ -14,6 +14,7 @@
 # Run one at a time: the graph is CPU-bound (rendering) and lockstep perception lags by as many
 # ticks as the machine is slow.
 set -euo pipefail
+as_double() { [[ $1 == *.* ]] && echo "$1" || echo "$1.0"; } # the parameters are doubles
 cd "$(dirname "$0")/.."
 # a domain of its own: another graph on the default domain would answer this one's episodes
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((1 + $$ % 99))}
@@ -42,14 +43,11 @@ params=runs/perception/$name.params.yaml
   fi
   if [[ -n ${CONTROLLER_LIMITS:-} ]]; then
     read -r max_speed max_accel <<< "$CONTROLLER_LIMITS"
-    [[ $max_speed == *.* ]] || max_speed+=.0 # the parameters are doubles
-    [[ $max_accel == *.* ]] || max_accel+=.0
-    echo "    max_speed: $max_speed"
-    echo "    max_accel: $max_accel"
+    echo "    max_speed: $(as_double "$max_speed")"
+    echo "    max_accel: $(as_double "$max_accel")"
   fi
   if [[ -n ${FIXED_VELOCITY:-} ]]; then
-    fixed=$FIXED_VELOCITY
-    [[ $fixed == *.* ]] || fixed+=.0
+    fixed=$(as_double "$FIXED_VELOCITY")
     echo "    use_fixed_velocity: true"
     echo "    fixed_velocity: $fixed"
     echo "planner:"
