@@ -93,6 +93,23 @@ def _state(stamp: int) -> Snapshot:
     return Snapshot(stamp, np.full(3, float(stamp)), None, None, None, None)
 
 
+def test_controller_core_answers_a_state_it_cannot_observe_with_zero_motion() -> None:
+    """A maze tick without the layout: the limiter's stop and the reason, never an exception
+    (an exception in a callback ends the node)."""
+    from lgr2_ros.graph.controller import ControllerCore
+    from lgr2_ros.graph.policies import make_low_level
+
+    core = ControllerCore(
+        make_low_level("expert", "maze"),
+        CommandLimiter(LimitConfig.for_task("maze")),
+        ObservationBuilder("maze"),
+    )
+    s = Snapshot(1_000_000, np.array([1.1, 0.5, 0.42]))
+    action, reasons = core.on_tick(s, np.array([1.3, 0.7, 0.42]))
+    assert np.all(action[:3] == 0.0)
+    assert len(reasons) == 1 and reasons[0].startswith("observation_error") and "maze layout" in reasons[0]
+
+
 def test_stamp_pairing_answers_a_tick_only_with_its_own_subgoal() -> None:
     p = SubgoalPairing("stamp", max_lag_ns=15)
     assert p.add_state(_state(10)) is None

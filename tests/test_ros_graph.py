@@ -83,7 +83,9 @@ def test_lockstep_is_deterministic(tmp_path) -> None:
         )
         assert r.returncode == 0, r.stderr
         runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
-    assert runs[0]["success_rate"] == 1.0
+        # a node that died mid-episode is respawned and its episode left out of the means
+        assert runs[-1]["faulted"] == 0, r.stderr
+    assert runs[0]["success_rate"] == runs[1]["success_rate"] == 1.0
     assert runs[0]["path_length_m"] == runs[1]["path_length_m"]
     assert runs[0]["time_to_success_s"] == runs[1]["time_to_success_s"]
 
@@ -187,6 +189,43 @@ def test_clamp_holds_under_adversarial_policy_outputs(tmp_path, probe, procs) ->
     nan_cmd = next(c for _, c in _commands(probe) if c.stamp_ns == nan_stamp)
     assert np.all(nan_cmd.action[:3] == 0.0)
     assert statuses(probe, "controller", "guard")
+
+
+def test_a_maze_tick_before_its_layout_waits_for_it_and_the_controller_lives_on(probe, procs) -> None:
+    """Under load DDS can match the controller to the ticks before the latched layout reaches it:
+    the tick waits (lockstep re-sends it), the process stays up, the layout's arrival answers."""
+    from geometry_msgs.msg import PointStamped, PoseStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from lgr2_ros.world.maze_layout import MazeLayout
+
+    probe.listen(names.GRIPPER_CMD, JointState)
+    probe.listen(names.STATUS, convert.DiagnosticArray)
+    probe.clear(names.GRIPPER_CMD)
+    probe.clear(names.STATUS)
+    p = procs.node("controller", task="maze", watchdog_timeout=0.0)
+    ee = probe.publisher(names.EE_POSE, PoseStamped)
+    subgoal = probe.publisher(names.SUBGOAL, PointStamped)
+    wait_for(
+        lambda: ee.get_subscription_count() > 0 and subgoal.get_subscription_count() > 0, 30, "the controller"
+    )
+
+    def tick(stamp: int) -> None:
+        ee.publish(convert.pose_to_msg(data.Pose(stamp, np.array([1.1, 0.5, 0.42]))))
+        subgoal.publish(convert.point_to_msg(data.Point(stamp, np.array([1.3, 0.7, 0.42]))))
+
+    tick(3_000_000_000)
+    wait_for(lambda: statuses(probe, "controller", "waiting"), 20, "the controller to wait for the layout")
+    assert p.poll() is None and not _commands(probe)
+    layout = MazeLayout.random(np.random.default_rng(0))
+    layout_pub = probe.publisher(names.MAZE_LAYOUT, String)
+    layout_pub.publish(String(data=data.dump_json("maze_layout", {"layout": layout.to_dict()})))
+    time.sleep(0.5)
+    tick(3_000_000_000)  # the lockstep bridge's re-send of the pending tick
+    cmd = wait_for(lambda: _commands(probe), 20, "a command once the layout is known")[0][1]
+    assert cmd.stamp_ns == 3_000_000_000 and np.any(cmd.action[:3] != 0)
+    assert p.poll() is None
 
 
 def test_a_best_effort_arm_driver_is_reported_as_qos_incompatible(probe, procs) -> None:

@@ -22,7 +22,10 @@ class ControllerCore:
         """The limited command for this tick and what was limited or guarded."""
         if not snapshot_is_finite(s) or not np.all(np.isfinite(subgoal)):
             return self.limiter.stop(), ["nan_state"]
-        obs = self.builder.build(s, subgoal)
+        try:
+            obs = self.builder.build(s, subgoal)
+        except ValueError as e:  # a state the task's observation cannot be made of
+            return self.limiter.stop(), [f"observation_error: {e}"]
         try:
             raw = np.asarray(self.low.act(obs), dtype=float)
         except (ValueError, FloatingPointError) as e:

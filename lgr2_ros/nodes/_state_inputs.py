@@ -41,6 +41,9 @@ class StateInputs:
     With perceived poses the node's ``perception_sync`` parameter (when it declares one) picks how
     they join a tick: ``latest`` (the newest) or ``stamp`` (a tick with a camera frame, by the
     node's ``camera_rate_hz`` and /lgr2/episode, waits for the pose of its own stamp).
+    A maze consumer (``on_layout`` given) holds its newest tick until the first layout has come:
+    the layout is latched, but under load DDS can match the tick topics first, and the maze's
+    observation cannot be built without it (lockstep re-sends the tick anyway).
     """
 
     def __init__(
@@ -62,6 +65,8 @@ class StateInputs:
         synced = tuple(n for n in need if n not in perceived)
         self.assembler = self._assembler(node, task, synced, perceived)
         self.node, self.on_tick, self.on_layout = node, on_tick, on_layout
+        self._layout_known = on_layout is None or task != "maze"
+        self._held: Snapshot | None = None  # the newest tick that came before the layout
         obj_topic = names.PERCEIVED_OBJECT_POSE if poses == "perceived" else names.OBJECT_POSE
         bin_topic = names.PERCEIVED_BIN_POSE if poses == "perceived" else names.BIN_POSE
         sub = node.create_subscription
@@ -109,16 +114,23 @@ class StateInputs:
         except (ValueError, KeyError, TypeError) as e:
             self.node.status("bad_input", f"episode: {e}", level=1)
             return
-        snap = self.assembler.start_episode(stamp)
-        if snap is not None:
-            self.node.tick()
-            self.on_tick(snap)
+        self._deliver(self.assembler.start_episode(stamp))
 
     def _emit(self, name: str, stamp_ns: int, value: object) -> None:
-        snap = self.assembler.add(name, stamp_ns, value)
-        if snap is not None:
-            self.node.tick()
-            self.on_tick(snap)
+        self._deliver(self.assembler.add(name, stamp_ns, value))
+
+    def _deliver(self, snap: Snapshot | None) -> None:
+        if snap is None:
+            return
+        if not self._layout_known:
+            if self._held is None:
+                self.node.status(
+                    "waiting", f"a tick before the maze layout ({names.MAZE_LAYOUT}): held", level=1
+                )
+            self._held = snap
+            return
+        self.node.tick()
+        self.on_tick(snap)
 
     def _pose(self, name: str, msg: PoseStamped) -> None:
         p = convert.pose_from_msg(msg, check=False)  # NaN is passed on: the core's guard reacts
@@ -180,3 +192,6 @@ class StateInputs:
             return
         if self.on_layout is not None:
             self.on_layout(layout)
+        self._layout_known = True
+        held, self._held = self._held, None
+        self._deliver(held)

@@ -208,7 +208,7 @@ class Controller(Lgr2Node):
         if self._stopped and not reasons:
             self._stopped = False
             self.status("resumed", "state and subgoal are fresh again")
-        if any(r.startswith(("nan", "policy_error", "shape")) for r in reasons):
+        if any(r.startswith(("nan", "observation_error", "policy_error", "shape")) for r in reasons):
             self.status("guard", f"zero motion at stamp {s.stamp_ns}: {', '.join(reasons)}", level=1)
 
     def loop_values(self) -> dict[str, str]:
