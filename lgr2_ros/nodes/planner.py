@@ -61,8 +61,9 @@ class Planner(Lgr2Node):
         self.markers_pub = self.create_publisher(
             convert.MarkerArray, names.MARKERS, for_publisher(names.MARKERS)
         )
-        # Created in this order on purpose: when several are ready at once the executor takes
-        # them in creation order, so a reset or an instruction is seen before the params it caused.
+        # A reset or an instruction is seen before the params it caused: the events executor
+        # takes messages as they arrive (the params come a language round trip later), and the
+        # single-threaded one takes several ready at once in this creation order.
         self.create_subscription(String, names.EPISODE, self._on_episode, for_topic(names.EPISODE))
         self.create_subscription(
             String, names.INSTRUCTION, self._on_instruction, for_topic(names.INSTRUCTION)
