@@ -57,6 +57,10 @@ class Processes:
     def log(self, name: str) -> str:
         return (self.log_dir / f"{name}.log").read_text()
 
+    def logs(self) -> str:
+        """Every started node's exit state and log, for a failure message."""
+        return "\n".join(f"--- {name} (exit {p.poll()}) ---\n{self.log(name)}" for name, p in self.procs)
+
     def stop_all(self, grace: float = 8.0) -> dict[str, int]:
         for _, p in self.procs:
             if p.poll() is None:
@@ -131,14 +135,24 @@ class Probe:
         self.rclpy.try_shutdown()
 
 
-def wait_for(pred: Callable[[], object], timeout: float, what: str, step: float = 0.02):
+def wait_for(
+    pred: Callable[[], object],
+    timeout: float,
+    what: str,
+    step: float = 0.02,
+    explain: Callable[[], str] | None = None,
+):
+    """``pred()``'s first truthy value; past ``timeout`` s an AssertionError naming ``what``, with
+    ``explain()`` (the nodes' logs, say) appended: a load-dependent failure must say what happened."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         got = pred()
         if got:
             return got
         time.sleep(step)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+    raise AssertionError(
+        f"timed out after {timeout} s waiting for {what}" + (f"\n{explain()}" if explain else "")
+    )
 
 
 def statuses(probe: Probe, node: str | None = None, event: str | None = None) -> list:

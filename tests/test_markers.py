@@ -242,7 +242,10 @@ def test_a_running_bridge_and_planner_publish_the_scene_paths_and_the_goal_spher
             wait_for(lambda: probe.messages(names.REWARD_PARAMS), 20, "reward params")[-1][1].data
         )
         goal = wait_for(
-            lambda: [m for m in received() if m.ns == mk.GOAL_NS and m.action == "add"], 20, "the goal sphere"
+            lambda: [m for m in received() if m.ns == mk.GOAL_NS and m.action == "add"],
+            20,
+            "the goal sphere",
+            explain=procs.logs,
         )[-1]
         assert goal.kind == "sphere" and goal.frame_id == names.WORLD_FRAME
         assert goal.position == pytest.approx(tuple(params["goal"]), abs=1e-9)
@@ -251,6 +254,7 @@ def test_a_running_bridge_and_planner_publish_the_scene_paths_and_the_goal_spher
             lambda: any(m.ns == mk.SUBGOAL_NS and m.action == "add" for m in received()),
             20,
             "the subgoal sphere",
+            explain=procs.logs,
         )
         # the paths stay one marker each, updated in place, and grow while the gripper moves
         time.sleep(0.5)
