@@ -146,13 +146,12 @@ def test_kill_9_of_the_planner_faults_one_episode_holds_the_arm_and_the_rest_run
     # the one answering it. Counted by stamps, not by when the recorder got them: on a loaded
     # machine it takes in ticks from before the kill after it.
     ticks, subgoals, events = _bag_times(tmp_path / "bag")
-    ((resumed, start),) = [
-        (t, int(kv["start_ns"]))
-        for t, e, kv in events
-        if e == "episode_start" and kv.get("episode") == str(fault["episode"] + 1)
-    ]
+    starts = {kv.get("episode"): (t, int(kv["start_ns"])) for t, e, kv in events if e == "episode_start"}
+    resumed, start = starts[str(fault["episode"] + 1)]
     assert resumed - killed_at > 1_000_000_000
-    last_subgoal = max(s for _, s in subgoals if s < start)  # the next episode's reset tick is start
+    # the next episode's reset tick is start; a kill before the planner's first subgoal of the
+    # faulted episode (a loaded machine) leaves that episode's reset tick as the bound
+    last_subgoal = max((s for _, s in subgoals if s < start), default=starts[str(fault["episode"])][1])
     moved = {s for _, s in ticks if last_subgoal < s < start}
     assert len(moved) <= 2, (last_subgoal, sorted(moved))
     between = [e for t, e, _ in events if killed_at < t < resumed]
