@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +98,25 @@ def test_run_folder_has_config_and_metrics(straight) -> None:
     header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
     for col in ("step", "eval/success_rate", "train/critic_loss", "train/alpha", "steps_per_s"):
         assert col in header
+
+
+def test_the_training_clocks_add_up_and_leave_the_evaluations_out(tmp_path: Path) -> None:
+    trainer = Trainer("reach", "sac", 3, tiny(300), tmp_path, progress=False, tensorboard=False)
+    evaluate = trainer.evaluate
+
+    def slow_evaluate() -> dict:
+        time.sleep(0.5)  # wall time only: the CPU clock cannot see it either way
+        return evaluate()
+
+    trainer.evaluate = slow_evaluate
+    start = time.perf_counter()
+    trainer.train()
+    wall = time.perf_counter() - start
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    for key in ("time/train_s", "time/cpu_s"):
+        clock = [float(r[key]) for r in rows]
+        assert clock[0] > 0 and clock == sorted(clock), key
+    assert float(rows[-1]["time/train_s"]) <= wall - 0.5 * len(rows)
 
 
 def test_exported_policy_acts_like_the_agent(straight) -> None:

@@ -137,6 +137,8 @@ class Trainer:
             "update_credit": 0.0,
             "next_eval": cfg.eval_every_steps,
             "next_checkpoint": cfg.checkpoint_every_steps,
+            "train_s": 0.0,
+            "cpu_s": 0.0,
         }
         self.window: dict[str, list[float]] = {}
         self.last_eval: dict = {}
@@ -202,7 +204,7 @@ class Trainer:
             self.algo.load_state_dict(ckpt["state"])
         except (KeyError, RuntimeError, ValueError, TypeError) as exc:
             raise ValueError(f"{path} does not fit this run ({type(exc).__name__}: {exc})") from None
-        self.counters = ckpt["counters"]
+        self.counters = {"train_s": 0.0, "cpu_s": 0.0, **ckpt["counters"]}  # older runs: no clocks
         self.window, self.last_eval = ckpt["window"], ckpt["last_eval"]
         torch.set_rng_state(ckpt["torch_rng"])
         if self.collector is not None:
@@ -310,15 +312,17 @@ class Trainer:
             mininterval=bar_interval(),
             desc=f"{self.algo_name}/{self.task}/s{self.seed}",
         )
-        t_last, s_last = time.perf_counter(), c["steps"]
+        t_last, cpu_last, s_last = time.perf_counter(), time.process_time(), c["steps"]
         try:
             while c["steps"] < cfg.total_steps and time.perf_counter() - t0 < max_seconds:
                 bar.update(self.cycle())
                 if c["steps"] >= c["next_eval"] or c["steps"] >= cfg.total_steps:
                     now = time.perf_counter()
                     rate = (c["steps"] - s_last) / max(now - t_last, 1e-9)
+                    c["train_s"] += now - t_last
+                    c["cpu_s"] += time.process_time() - cpu_last
                     row = self._log_row(rate, writer)
-                    t_last, s_last = time.perf_counter(), c["steps"]
+                    t_last, cpu_last, s_last = time.perf_counter(), time.process_time(), c["steps"]
                     c["next_eval"] = (c["steps"] // cfg.eval_every_steps + 1) * cfg.eval_every_steps
                     success, tty = f"{row['eval/success_rate']:.2f}", sys.stderr.isatty()
                     bar.set_postfix(success=success, sps=f"{rate:.0f}", refresh=tty)
@@ -367,6 +371,8 @@ class Trainer:
             "episodes": c["episodes"],
             "updates": getattr(self.algo, "updates", ""),
             "steps_per_s": round(rate, 2),
+            "time/train_s": round(c["train_s"], 1),
+            "time/cpu_s": round(c["cpu_s"], 1),
             **{f"eval/{k}": v for k, v in result.items() if k not in ("episodes", "seed")},
         }
         row |= {k: float(np.mean(v)) for k, v in self.window.items() if v}
