@@ -313,7 +313,7 @@ def main() -> int:
     train = run_ours if args.method in OURS else run_peer
     last = train(args, out)
     finite = {k: v for k, v in last.items() if not (isinstance(v, float) and math.isnan(v))}
-    print(json.dumps({"method": args.method, "seed": args.seed, **finite}))
+    print(json.dumps({**finite, "method": args.method, "seed": args.seed}))  # the run's seed, not the eval's
     return 0
 
 
