@@ -263,21 +263,31 @@ def report(runs: Path, results: Path, target: float) -> Path:
 
 
 def plot(curves: dict[str, list[dict[str, str]]], path: Path, target: float) -> None:
+    """Success against CPU time (what a user waits for) and against env steps (what the learner
+    needs), one colour per method and one line style per seed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4))
+    methods = sorted({name.split("/")[0] for name in curves})
+    colours = {m: f"C{i}" for i, m in enumerate(methods)}
+    styles = ("-", "--", ":", "-.")
+    fig, (by_time, by_steps) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for name, rows in curves.items():
-        minutes = [float(r[CPU]) / 60 for r in rows]
-        ax.plot(minutes, [float(r[SUCCESS]) for r in rows], marker=".", label=name)
-    ax.axhline(target, color="grey", linestyle=":", linewidth=1)
-    ax.set_xlabel("minutes of one core spent training (process CPU time, evaluations left out)")
-    ax.set_ylabel(f"success on {EVAL_EPISODES} fixed episodes")
-    ax.set_title(f"{TASK}, demonstration starts {DEMO_START_PROB}: time to {target:.1f} success")
-    ax.set_ylim(-0.02, 1.02)
-    ax.legend(fontsize=8)
+        method, seed = name.split("/")
+        look = {"color": colours[method], "linestyle": styles[int(seed.removeprefix("seed")) % 4]}
+        success = [float(r[SUCCESS]) for r in rows]
+        by_time.plot([float(r[CPU]) / 60 for r in rows], success, marker=".", label=name, **look)
+        by_steps.plot([int(r["step"]) / 1000 for r in rows], success, marker=".", **look)
+    for ax in (by_time, by_steps):
+        ax.axhline(target, color="grey", linestyle=":", linewidth=1)
+        ax.set_ylim(-0.02, 1.02)
+    by_time.set_xlabel("minutes of one core spent training (process CPU time, evaluations left out)")
+    by_steps.set_xlabel("thousands of environment steps")
+    by_time.set_ylabel(f"success on {EVAL_EPISODES} fixed episodes")
+    fig.suptitle(f"{TASK}, demonstration starts {DEMO_START_PROB}: time to {target:.1f} success")
+    by_time.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
