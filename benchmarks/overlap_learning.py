@@ -9,7 +9,7 @@ an evaluation on 20 fixed episodes every ``--steps`` / 20 steps). Each run goes 
 ``lgr2 train`` into ``<runs>/<mode>/seed<N>/`` (resumable: rerun the same command after a kill);
 ``--jobs`` runs at once (the learning does not depend on how the runs share the cores: the
 collector's lag is one cycle and the update's halves exchange weights at fixed update counts).
-Then ``<results>/<mode>/seed<N>/metrics.csv`` (each run's, with ``fresh.json``: its policy on
+Then ``<results>/pick_place/<mode>/seed<N>/metrics.csv`` (each run's, with ``fresh.json``: its policy on
 ``--fresh`` held-out episodes, hier_compare's protocol), ``<results>/success.csv`` (one row per
 evaluation step, every run's success, final block-goal distance and steps/s side by side) and
 ``<results>/summary.csv`` (per run: the first evaluation >= 0.8, the final and the fresh
@@ -34,6 +34,7 @@ from hier_compare import first_step, fresh_success, read_fresh, write_fresh
 from lgr2_ros.argtypes import at_least
 from lgr2_ros.rl.training.metrics import write_rows
 
+TASK = "pick_place"
 MODES: dict[str, list[str]] = {
     "serial": [],
     "both_cores": ["overlap=true", "update_threads=2"],
@@ -49,7 +50,7 @@ def command(mode: str, seed: int, steps: int, runs: Path) -> list[str]:
         f"checkpoint_every_steps={max(steps // 10, 2000)}",
     ]
     lgr2 = Path(sys.executable).with_name("lgr2")
-    args = [str(lgr2), "train", "--task", "pick_place", "--algo", "l2r", "--seed", str(seed)]
+    args = [str(lgr2), "train", "--task", TASK, "--algo", "l2r", "--seed", str(seed)]
     args += [
         "--steps",
         str(steps),
@@ -82,7 +83,7 @@ def run_result(run: Path, copy: Path, fresh: int) -> tuple[list[dict[str, str]],
     if (run / "policy" / "metadata.json").is_file():
         copy.mkdir(parents=True, exist_ok=True)
         shutil.copy(run / "metrics.csv", copy / "metrics.csv")
-        held_out = fresh_success(run, "pick_place", fresh)
+        held_out = fresh_success(run, TASK, fresh)
         write_fresh(copy, held_out)
         return read_rows(copy / "metrics.csv"), held_out
     if not (copy / "metrics.csv").is_file():
@@ -100,7 +101,7 @@ def report(modes: list[str], seeds: list[int], runs: Path, results: Path, fresh:
     for mode in modes:
         for seed in seeds:
             run = runs / mode / f"seed{seed}"
-            found = run_result(run, results / mode / f"seed{seed}", fresh)
+            found = run_result(run, results / TASK / mode / f"seed{seed}", fresh)
             if found is None:
                 print(f"overlap_learning: {run} has not finished", file=sys.stderr)
                 continue
@@ -108,6 +109,7 @@ def report(modes: list[str], seeds: list[int], runs: Path, results: Path, fresh:
             success = [float(r["eval/success_rate"]) for r in rows]
             summary.append(
                 {
+                    "task": TASK,
                     "mode": mode,
                     "seed": seed,
                     "first_step_success_ge_0.8": first_step(rows, success, 0.8),

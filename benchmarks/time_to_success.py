@@ -25,7 +25,7 @@ same command resumes it (SB3/SBX: model, replay buffer and normaliser; not bit f
     <a venv with lgr2_ros[sbx]>/bin/python benchmarks/time_to_success.py run --method sbx --seed 0 --cpu 1
     .venv/bin/python benchmarks/time_to_success.py report
 
-``report`` copies each run's ``metrics.csv`` to ``<results>/<method>/seed<N>.csv`` and writes
+``report`` copies each run's ``metrics.csv`` to ``<results>/pick_place/<method>/seed<N>/`` and writes
 ``<results>/summary.csv`` (per run: CPU seconds and steps to the target, or the success and time at
 the cap) and ``<results>/success_vs_time.png`` from those copies.
 """
@@ -218,41 +218,44 @@ def add_ratios(summary: list[dict]) -> None:
     still short of the target at its cap took longer than its cap, so the ratio over the cap is an
     upper bound; exact when the faster peer did reach it."""
     for row in summary:
-        method, seed = row["run"].split("/")
-        peers = [r for r in summary if r["run"].split("/") in ([p, seed] for p in PEERS)]
-        if method not in OURS or not row["reached"] or not peers:
+        peers = [r for r in summary if r["algo"] in PEERS and r["seed"] == row["seed"]]
+        if row["algo"] not in OURS or not row["reached"] or not peers:
             continue
         floor = min(peers, key=lambda r: float(r["cpu_s_to_target"] if r["reached"] else r["cpu_s_last"]))
         time_floor = float(floor["cpu_s_to_target"] if floor["reached"] else floor["cpu_s_last"])
         row["ratio_vs_faster_peer"] = round(float(row["cpu_s_to_target"]) / time_floor, 3)
         row["ratio_is"] = "exact" if floor["reached"] else "upper bound"
-        row["faster_peer"] = floor["run"]
+        row["faster_peer"] = f"{floor['algo']}/seed{floor['seed']}"
 
 
 def report(runs: Path, results: Path, target: float) -> Path:
-    """Copy every run's metrics.csv into results, then summarise and plot from the copies."""
+    """Copy every run's metrics.csv into ``results/<task>/<method>/seed<N>/`` (the layout ``lgr2
+    report`` reads), then summarise and plot from the copies."""
     for metrics in sorted(runs.glob("*/seed*/metrics.csv")):
-        method, seed = metrics.parent.parent.name, metrics.parent.name
-        (results / method).mkdir(parents=True, exist_ok=True)
-        shutil.copy(metrics, results / method / f"{seed}.csv")
+        copy = results / TASK / metrics.parent.parent.name / metrics.parent.name
+        copy.mkdir(parents=True, exist_ok=True)
+        shutil.copy(metrics, copy / "metrics.csv")
     curves: dict[str, list[dict[str, str]]] = {}
-    for copy in sorted(results.glob("*/seed*.csv")):
+    for copy in sorted((results / TASK).glob("*/seed*/metrics.csv")):
         with copy.open(newline="") as f:
-            curves[f"{copy.parent.name}/{copy.stem}"] = list(csv.DictReader(f))
+            curves[f"{copy.parent.parent.name}/{copy.parent.name}"] = list(csv.DictReader(f))
     if not curves:
         raise SystemExit(f"time_to_success: no metrics under {results} (nor runs under {runs})")
     summary = []
     for name, rows in curves.items():
         hit, last = first_at(rows, target), rows[-1]
+        method, seed = name.split("/")
         summary.append(
             {
-                "run": name,
+                "task": TASK,
+                "algo": method,
+                "seed": int(seed.removeprefix("seed")),
                 "reached": hit is not None,
                 "cpu_s_to_target": hit[CPU] if hit else "",
                 "steps_to_target": hit["step"] if hit else "",
                 "cpu_s_last": last[CPU],
                 "steps_last": last["step"],
-                "success_last": last[SUCCESS],
+                "final_success": last[SUCCESS],
                 "success_best": max(float(r[SUCCESS]) for r in rows),
             }
         )

@@ -59,13 +59,13 @@ def test_finished_runs_and_committed_copies_side_by_side(ol, tmp_path, monkeypat
 
     monkeypatch.setattr(ol, "fresh_success", fresh)
     # both_cores seed0: gone from runs, committed with a fresh result at its last step
-    metrics(results / "both_cores" / "seed0", [0.8, 0.9, 0.95])
-    (results / "both_cores" / "seed0" / "fresh.json").write_text(
+    metrics(results / "pick_place" / "both_cores" / "seed0", [0.8, 0.9, 0.95])
+    (results / "pick_place" / "both_cores" / "seed0" / "fresh.json").write_text(
         json.dumps({"success_rate": 0.93, "step": 45_000})
     )
     # both_cores seed1: committed, but its fresh result belongs to an older, shorter run
-    metrics(results / "both_cores" / "seed1", [0.0, 0.5, 0.9])
-    (results / "both_cores" / "seed1" / "fresh.json").write_text(
+    metrics(results / "pick_place" / "both_cores" / "seed1", [0.0, 0.5, 0.9])
+    (results / "pick_place" / "both_cores" / "seed1" / "fresh.json").write_text(
         json.dumps({"success_rate": 0.5, "step": 30_000})
     )
     # serial seed1: still training (no exported policy), nothing committed
@@ -80,7 +80,7 @@ def test_finished_runs_and_committed_copies_side_by_side(ol, tmp_path, monkeypat
     assert summary[("serial", "0")]["fresh_success"] == "0.97"
     assert summary[("both_cores", "0")]["first_step_success_ge_0.8"] == "15000"
     assert summary[("both_cores", "0")]["fresh_success"] == "0.93"
-    assert read(results / "serial" / "seed0" / "metrics.csv") == read(
+    assert read(results / "pick_place" / "serial" / "seed0" / "metrics.csv") == read(
         runs / "serial" / "seed0" / "metrics.csv"
     )
     side = read(results / "success.csv")

@@ -42,7 +42,7 @@ def test_report_times_the_first_evaluation_at_the_target_and_bounds_the_rest(tts
         write_rows(folder / "metrics.csv", points)
     summary = tts.report(runs, results, target=0.8)
     with summary.open(newline="") as f:
-        by_run = {r["run"]: r for r in csv.DictReader(f)}
+        by_run = {f"{r['algo']}/seed{r['seed']}": r for r in csv.DictReader(f)}
     assert by_run["l2r/seed0"]["reached"] == "True"
     assert float(by_run["l2r/seed0"]["cpu_s_to_target"]) == 600.0
     assert int(by_run["l2r/seed0"]["steps_to_target"]) == 30_000
@@ -55,7 +55,8 @@ def test_report_times_the_first_evaluation_at_the_target_and_bounds_the_rest(tts
     assert (
         by_run["l2r/seed0"]["ratio_is"] == "upper bound" and by_run["l2r/seed0"]["faster_peer"] == "sb3/seed0"
     )
-    assert (results / "l2r" / "seed0.csv").is_file() and (results / "success_vs_time.png").stat().st_size > 0
+    assert (results / "pick_place" / "l2r" / "seed0" / "metrics.csv").is_file()
+    assert (results / "success_vs_time.png").stat().st_size > 0
     # the report reads the committed copies: it needs no runs folder once they exist
     again = tts.report(tmp_path / "gone", results, target=0.8)
     assert again.read_text() == summary.read_text()
