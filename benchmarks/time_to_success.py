@@ -169,6 +169,12 @@ def run_peer(args: argparse.Namespace, out: Path) -> dict:
         model = learner("MultiInputPolicy", venv, **kwargs)
     eval_env = make_env(TASK)
     policy = PeerPolicy(model, venv)
+
+    def save_learner() -> None:
+        model.save(str(model_path))
+        model.save_replay_buffer(str(replay_path))
+        venv.save(str(norm_path))
+
     rows: list[dict] = state["rows"]
     bar = tqdm(total=max_steps, initial=state["steps"], unit="step", desc=f"{method}/{TASK}/s{seed}")
     last_eval: dict = rows[-1] if rows else {}
@@ -179,9 +185,7 @@ def run_peer(args: argparse.Namespace, out: Path) -> dict:
         model.learn(eval_every, reset_num_timesteps=False, progress_bar=False)
         state["steps"] = int(model.num_timesteps)
         if state["steps"] % (4 * eval_every) == 0:
-            model.save(str(model_path))
-            model.save_replay_buffer(str(replay_path))
-            venv.save(str(norm_path))
+            save_learner()  # inside the timed block, as ours counts its checkpoints
         state["train_s"] += time.perf_counter() - wall
         state["cpu_s"] += time.process_time() - cpu
         venv.training = False
@@ -202,9 +206,7 @@ def run_peer(args: argparse.Namespace, out: Path) -> dict:
         bar.update(eval_every)
         bar.set_postfix(success=f"{result['success_rate']:.2f}", cpu_s=f"{state['cpu_s']:.0f}")
     bar.close()
-    model.save(str(model_path))
-    model.save_replay_buffer(str(replay_path))
-    venv.save(str(norm_path))
+    save_learner()
     state_path.write_text(json.dumps(state))
     return last_eval
 
